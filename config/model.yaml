@@ -1,0 +1,63 @@
+# Physical and numerical parameters of the model (SI units).
+# Each entry: value, and where it comes from. "paper" = Sanguineti, Laboissiere & Ostry,
+# JASA 103(3), 1998 (../shared/seed/). Muscle Table I values are in config/muscles.yaml and
+# the speaker-PB geometry in data/pb_geometry.yaml.
+
+gravity_m_per_s2: 9.81            # standard gravity, directed along -y of the model frame
+
+tongue:
+  youngs_modulus_pa: 6200.0       # paper Sec. I A (passive muscle tissue, Duck 1990)
+  poisson_ratio: 0.49             # paper Sec. I A (Hashimoto & Suga 1986)
+  density_kg_per_m3: 1040.0       # paper Sec. I A (Duck 1990)
+  mass_kg: 0.1                    # paper Sec. I A; fixes the plane-strain width
+  # Viscosity of the "viscoelastic continuum" (Sec. I A) is not given in the paper.
+  # Choice: stiffness-proportional Rayleigh damping D = beta*K (no mass-proportional part,
+  # so rigid motion with the jaw is undamped). beta = 2 ms gives a damping ratio
+  # zeta = beta*omega/2 of 0.3 at 300 rad/s (lowest tongue modes) and >1 above 1000 rad/s.
+  rayleigh_beta_s: 0.002
+
+contact:
+  # Palate/pharynx contact (Sec. I A): elastic penalty along the wall normal, frictionless.
+  # Stiffness per tongue node; not given in the paper. 5 kN/m keeps penetration at ~1 mm
+  # for the ~5 N per node that the tongue muscles can press against the palate.
+  stiffness_n_per_m: 5000.0
+  rounding_m: 0.0002              # depth over which the penalty force rounds in (C1 onset)
+  cutoff_m: 0.02                  # nodes farther than this behind a wall segment are ignored
+  wall_extension_m: 0.05          # the traced wall is continued this far past both ends
+
+jaw:
+  mass_kg: 1.0                    # paper Sec. I B (Laboissiere et al. 1996)
+  inertia_about_condyle_kg_m2: 0.0042   # paper Sec. I B
+
+hyoid:
+  mass_kg: 0.1                    # paper Sec. I B
+  inertia_about_com_kg_m2: 2.8e-5 # paper Sec. I B (U-shape, 3 cm long, radius 1.5 cm)
+
+larynx:
+  mass_kg: 0.1                    # paper Sec. I B (point mass, vertical motion only)
+
+muscle:
+  reflex_delay_s: 0.015           # paper eq. (1), d
+  mu_s: 0.07                      # paper eq. (1), velocity sensitivity of the threshold
+  c_per_m: 112.0                  # eq. (2) form parameter: 0.112 /mm (Payan-Perrier lineage,
+                                  # see ../shared/design/MODEL.md; Laboissiere et al. 1996)
+  force_filter_tau_s: 0.015       # paper Sec. I C: critically damped 2nd order, 15 ms
+  # Force-velocity factor F/M = f1 + f2*atan(f3 + f4*v) + f5*v, v = ldot / l_rest [1/s],
+  # clipped at 0 (pure shortening cannot push). "fast": the tongue muscles, values of the
+  # public Payan-Perrier implementation (MODEL.md). "slow" (jaw, hyoid, larynx muscles):
+  # derived as the paper describes (Sec. I C: fast ~ tibialis, slow ~ soleus, Wells 1965):
+  # the same curve with its velocity axis compressed by the ratio of maximal shortening
+  # velocities, slow/fast ~ 1/2 (Wells 1965: soleus Vmax about half that of fast muscle),
+  # i.e. f4 and f5 doubled, so that the slow curve reaches a given force at half the speed.
+  force_velocity:
+    fast: {f1: 0.80, f2: 0.5, f3: 0.43, f4: 0.5333333333333333, f5: 0.032857142857142856}
+    slow: {f1: 0.80, f2: 0.5, f3: 0.43, f4: 1.0666666666666667, f5: 0.06571428571428571}
+
+integrator:
+  dt_s: 0.001                     # fixed step; the reflex delay must be a whole number of steps
+  # BDF2 (Gear's 2nd-order backward differentiation formula, A-stable, as the paper's Gear
+  # method) with a modified Newton iteration; tolerances on the Newton update:
+  newton_tol_position_m: 1.0e-9
+  newton_tol_angle_rad: 1.0e-8
+  newton_tol_force_n: 1.0e-7
+  newton_max_iterations: 6

@@ -1,0 +1,28 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>vocaltract_msgs</name>
+  <version>0.1.0</version>
+  <description>
+    Interfaces of the vocaltract nodes (Sanguineti, Laboissiere and Ostry 1998
+    tongue-jaw-hyoid-larynx model): commands, raw lambda input, articulator, mesh and
+    muscle states, and the per-frame inversion service FitFrame. SI units throughout.
+  </description>
+  <maintainer email="vocaltract@example.com">vocaltract maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+
+  <depend>builtin_interfaces</depend>
+  <depend>std_msgs</depend>
+  <depend>geometry_msgs</depend>
+
+  <exec_depend>rosidl_default_runtime</exec_depend>
+
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>

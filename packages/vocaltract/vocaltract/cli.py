@@ -1,0 +1,151 @@
+"""The ``vocaltract`` command line: geometry, simulate, bench.
+
+With ``--json`` a command prints exactly one JSON object on stdout; progress and logs go
+to stderr.
+"""
+
+from __future__ import annotations
+
+import os
+
+# The model is single-threaded by design (one core per simulation); keep BLAS from
+# spreading its small matrix-vector products over threads. Must precede numpy's import.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+
+def _print_json(obj) -> None:
+    json.dump(obj, sys.stdout)
+    sys.stdout.write("\n")
+
+
+def cmd_geometry(args) -> int:
+    from .geometry import load_geometry
+    from .plotting import geometry_summary, plot_geometry
+
+    geometry = load_geometry(args.rows, args.cols)
+    if args.plot:
+        plot_geometry(geometry, args.plot)
+        print(f"wrote {args.plot}", file=sys.stderr)
+    summary = geometry_summary(geometry)
+    if args.json:
+        _print_json(summary)
+    elif not args.plot:
+        print(f"mesh {summary['rows']} x {summary['cols']}, tongue mass "
+              f"{summary['tongue_mass']:.4f} kg, {len(summary['fibres'])} fibres")
+        for name, xy in summary["landmarks"].items():
+            print(f"  {name}: ({1e2 * xy[0]:+.2f}, {1e2 * xy[1]:+.2f}) cm")
+        for fibre in summary["fibres"]:
+            print(f"  {fibre['name']:5s} {fibre['muscle']:3s} rest length "
+                  f"{1e3 * fibre['rest_length']:6.1f} mm")
+    return 0
+
+
+def _lambda_input(model, spec: str):
+    """Parse ``--lambda``: 'rest-OFFSET_MM' or a .npy file (steps, n_fibres) of metres."""
+    if spec.endswith(".npy"):
+        return np.load(spec)
+    if spec.startswith("rest"):
+        offset = float(spec[4:] or 0.0) * 1e-3
+        lam = model.rest_lengths() + offset
+        return lambda t: lam
+    raise SystemExit(f"--lambda: expected 'rest-2' (rest lengths minus 2 mm) or a .npy "
+                     f"file, got {spec!r}")
+
+
+def cmd_simulate(args) -> int:
+    from .model import Model
+    from .plotting import plot_landmarks
+
+    model = Model.from_config(args.rows, args.cols)
+    if args.cyclic:
+        from .bench import cyclic_input
+        lam = cyclic_input(model)
+    else:
+        lam = _lambda_input(model, args.lambda_spec)
+    traj = model.simulate(lam, args.duration, record_every=args.record_every)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    np.savez(out / "trajectory.npz", t=traj.t, y=traj.y, nodes=traj.nodes,
+             **{f"landmark_{k}": v for k, v in traj.landmarks.items()},
+             fibre_names=np.array(model.fibre_names))
+    plot_landmarks(traj.t, traj.landmarks, out / "landmarks.png")
+    result = {"duration_s": args.duration, "steps": int(round(args.duration / model.dt)),
+              "arrays": str(out / "trajectory.npz"), "plot": str(out / "landmarks.png"),
+              "final_landmarks_m": {k: v[-1].tolist() for k, v in traj.landmarks.items()}}
+    if args.json:
+        _print_json(result)
+    else:
+        for k, v in result.items():
+            print(f"{k}: {v}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    if args.what != "sim":
+        raise SystemExit(f"unknown benchmark {args.what!r}; available: sim")
+    from .bench import run_sim_bench
+
+    result = run_sim_bench(duration=args.duration)
+    if args.json:
+        _print_json(result)
+    else:
+        print(f"fixed-step BDF2 (6x8, {result['dof']} DOF): {result['us_per_step']:.1f} us/step,"
+              f" real-time factor {result['real_time_factor']:.1f}")
+        ref = result["reference"]
+        print(f"reference {ref['method']}: {ref['us_per_step']:.1f} us/step")
+        print(f"speed-up vs reference: {result['speedup_vs_reference']:.1f}x; "
+              f"max node error {1e3 * result['max_node_error_m']:.4f} mm")
+        print(f"{'mesh':>8s} {'DOF':>6s} {'us/step':>10s}")
+        for row in result["scaling"]:
+            print(f"{row['rows']:>3d}x{row['cols']:<4d} {row['dof']:>6d} "
+                  f"{row['us_per_step']:>10.1f}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="vocaltract", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("geometry", help="rest geometry of speaker PB")
+    p.add_argument("--json", action="store_true", help="print the geometry as one JSON object")
+    p.add_argument("--plot", metavar="FILE.png", help="draw mesh, fibres, palate, bones")
+    p.add_argument("--rows", type=int, default=6)
+    p.add_argument("--cols", type=int, default=8)
+    p.set_defaults(func=cmd_geometry)
+
+    p = sub.add_parser("simulate", help="run a lambda trajectory from rest")
+    p.add_argument("--duration", type=float, default=1.0, help="simulated time [s]")
+    p.add_argument("--lambda", dest="lambda_spec", default="rest-3",
+                   help="'rest-N': rest lengths minus N mm, held; or FILE.npy (steps, 36) [m]")
+    p.add_argument("--cyclic", action="store_true",
+                   help="use the benchmark's cyclic jaw opener/closer input instead")
+    p.add_argument("--record-every", type=int, default=1, help="record every k-th step")
+    p.add_argument("--rows", type=int, default=6)
+    p.add_argument("--cols", type=int, default=8)
+    p.add_argument("--out", default="runs/simulate", help="output folder")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("bench", help="benchmarks")
+    p.add_argument("what", choices=["sim"])
+    p.add_argument("--duration", type=float, default=2.0, help="simulated time [s]")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

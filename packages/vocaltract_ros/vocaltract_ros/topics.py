@@ -1,0 +1,18 @@
+"""Topic names of the vocaltract nodes.
+
+Names are relative, so that they resolve in the node's namespace and can be remapped;
+``/clock`` is absolute, as ROS time requires.
+"""
+
+ARTICULATOR_STATE = 'articulator_state'  # vocaltract_msgs/msg/ArticulatorState
+MESH_STATE = 'mesh_state'                # vocaltract_msgs/msg/MeshState
+MUSCLE_STATE = 'muscle_state'            # vocaltract_msgs/msg/MuscleState
+COMMANDS = 'commands'                    # vocaltract_msgs/msg/Commands
+LAMBDA = 'lambda'                        # vocaltract_msgs/msg/Lambda
+MARKERS = 'markers'                      # visualization_msgs/msg/MarkerArray
+DIAGNOSTICS = 'diagnostics'              # diagnostic_msgs/msg/DiagnosticArray
+CLOCK = '/clock'                         # rosgraph_msgs/msg/Clock
+
+#: Every topic of the suite: what the recorder records by default.
+ALL_TOPICS = (ARTICULATOR_STATE, MESH_STATE, MUSCLE_STATE, COMMANDS, LAMBDA, MARKERS,
+              DIAGNOSTICS, CLOCK)

@@ -1,0 +1,103 @@
+"""Maeda's PB table: parser, semi-polar grid, frames (vocaltract.maeda)."""
+
+import numpy as np
+import pytest
+
+from vocaltract import maeda
+
+CM = 0.01
+TEK_PER_M = 188.679245 * 100.0
+
+
+@pytest.fixture(scope="module")
+def table():
+    return maeda.load_table()
+
+
+def test_block_shapes(table):
+    assert (table.m1, table.m2, table.m3) == (14, 11, 6)
+    assert table.line_origin_tek.shape == table.line_direction_tek.shape == (31, 2)
+    assert table.scale == pytest.approx(188.679245)
+    assert len(table.tng.labels) == 26 and table.tng.labels[0] == "JW"
+    assert table.tng.labels[1:] == tuple(str(i) for i in range(6, 31))
+    assert table.tng.loadings.shape == table.tng.score_coefficients.shape == (26, 7)
+    assert table.wal.loadings.shape == (25, 7) and table.wal.mean.shape == (25,)
+    assert table.lrx.labels == ("JW", "X1", "Y1", "X2", "Y2")
+    assert table.lrx.loadings.shape == (5, 5)
+    assert table.lip.labels == ("JW", "PR", "HT", "WD")
+    np.testing.assert_allclose(table.incisor_tek, [2212.354492, 1999.574219])
+    # JW is the same variable in every block that has it
+    for block in (table.lip, table.lrx):
+        assert block.mean[0] == table.tng.mean[0] and block.sd[0] == table.tng.sd[0]
+
+
+def test_grid_follows_the_readme(table):
+    o = table.origin_tek
+    d = table.line_direction_tek
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0)
+    np.testing.assert_allclose(table.line_origin_tek[13], o)          # last pharyngeal line
+    np.testing.assert_allclose(table.line_origin_tek[14:25], np.tile(o, (11, 1)))  # polar
+    step = 0.5 * table.scale                                           # dl = 0.5 cm
+    np.testing.assert_allclose(np.linalg.norm(table.line_origin_tek[0] - o), 13 * step)
+    np.testing.assert_allclose(np.linalg.norm(table.line_origin_tek[30] - o), 6 * step)
+    # pharyngeal lines point posteriorly (+x of the table) and slightly down (-11.25 deg);
+    # the first polar line points straight back, the last palatal ones up and forward.
+    assert d[0, 0] > 0.98 and d[0, 1] < 0
+    np.testing.assert_allclose(d[14], [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(np.degrees(np.arctan2(d[30, 1], d[30, 0])), 112.5)
+
+
+def test_readme_sanity_positions(table):
+    contour = maeda.mean_contour(table) / CM
+    np.testing.assert_allclose(contour[0], [-1.6, -3.9], atol=0.1)
+    top = contour[np.argmax(contour[:, 1])]
+    assert top[1] == pytest.approx(2.2, abs=0.1) and top[0] == pytest.approx(0.5, abs=0.2)
+    np.testing.assert_allclose(contour[-1], [3.5, 0.6], atol=0.1)
+    assert maeda.wall_outline(table)[:, 1].max() / CM == pytest.approx(3.2, abs=0.1)
+    np.testing.assert_allclose(maeda.incisor_reference(table) / CM, [4.2, 0.8], atol=0.1)
+    edge_heights_cm = table.lrx.mean[[2, 4]] / table.scale  # Y1, Y2 are relative to O
+    assert edge_heights_cm == pytest.approx([-5.0, -5.0], abs=0.15)
+    assert maeda.mean_larynx(table)[1] / CM == pytest.approx(-5.0, abs=0.15)
+
+
+def test_frame_at_zero_is_the_mean(table):
+    frame = maeda.frame_from_parameters(0, 0, 0, 0, 0, table=table)
+    np.testing.assert_allclose(frame.contour, maeda.mean_contour(table))
+    np.testing.assert_allclose(frame.larynx, maeda.mean_larynx(table))
+    assert frame.contour.shape == (25, 2)
+
+
+def test_jaw_lowers_mn_by_one_sd(table):
+    mn0 = maeda.frame_from_parameters(table=table).mn
+    mn1 = maeda.frame_from_parameters(jaw=1.0, table=table).mn
+    np.testing.assert_allclose(mn0 - mn1, [0.0, 27.674635 / TEK_PER_M], rtol=1e-12, atol=1e-15)
+    # the rest MN sits the mean opening below the incisor reference
+    np.testing.assert_allclose(maeda.incisor_reference(table) - mn0,
+                               [0.0, 104.271675 / TEK_PER_M])
+
+
+def test_larynx_height_moves_the_larynx(table):
+    lrx = table.lrx
+    up = maeda.frame_from_parameters(larynx=1.0, table=table).larynx
+    dy = (lrx.sd[2] * lrx.loadings[2, 1] + lrx.sd[4] * lrx.loadings[4, 1]) / 2 / TEK_PER_M
+    assert up[1] - maeda.mean_larynx(table)[1] == pytest.approx(dy)
+    assert dy > 0.003  # about 3.5 mm per SD
+
+
+def _distances_along_lines(table, points):
+    """Distance (TEK) of each model-frame point from its grid line's inner point (lines 6..30)."""
+    tek = np.stack([-points[:, 0], points[:, 1]], axis=1) * TEK_PER_M + table.origin_tek
+    rel = tek - table.line_origin_tek[6:]
+    return np.einsum("ij,ij->i", rel, table.line_direction_tek[6:])
+
+
+def test_contour_is_clipped_at_the_wall(table):
+    params = dict(jaw=-2.0, tongue_body=-3.0, dorsum=3.0, tip=3.0)
+    frame = maeda.frame_from_parameters(**params, table=table)
+    d = _distances_along_lines(table, frame.contour)
+    free = table.tng.mean[1:] + table.tng.sd[1:] * (table.tng.loadings[1:, :4] @ np.array(
+        list(params.values())))
+    clipped = free > table.wal.mean
+    assert clipped.any() and (~clipped).any()
+    np.testing.assert_allclose(d[clipped], table.wal.mean[clipped], atol=1e-6)
+    np.testing.assert_allclose(d[~clipped], free[~clipped], atol=1e-6)
