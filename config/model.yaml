@@ -57,7 +57,7 @@ integrator:
   dt_s: 0.001                     # fixed step; the reflex delay must be a whole number of steps
   # BDF2 (Gear's 2nd-order backward differentiation formula, A-stable, as the paper's Gear
   # method) with a modified Newton iteration; tolerances on the Newton update:
-  newton_tol_position_m: 1.0e-9
-  newton_tol_angle_rad: 1.0e-8
-  newton_tol_force_n: 1.0e-7
-  newton_max_iterations: 6
+  newton_tol_position_m: 1.0e-8
+  newton_tol_angle_rad: 1.0e-7
+  newton_tol_force_n: 1.0e-6
+  newton_max_iterations: 8

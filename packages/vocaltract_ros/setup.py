@@ -22,6 +22,7 @@ setup(
         'console_scripts': [
             f'recorder = {PACKAGE}.recorder:main',
             f'bench_recorder = {PACKAGE}.bench_recorder:main',
+            f'commander = {PACKAGE}.commander:main',
         ],
     },
 )

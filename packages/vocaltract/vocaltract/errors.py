@@ -11,3 +11,23 @@ class ConfigError(VocalTractError):
 
 class DivergenceError(VocalTractError):
     """The integration produced a non-finite state or failed to converge."""
+
+
+class TrajectoryError(ConfigError):
+    """A command trajectory file is missing or malformed (see :mod:`vocaltract.trajectory`).
+
+    Attributes
+    ----------
+    path : str
+        The file (or the source label of an in-memory description).
+    entry : str
+        The offending entry, e.g. ``segments[2].commands.jaw_rotation.frequency_hz``; empty
+        when the file as a whole is at fault (missing, not YAML).
+    problem : str
+        What is wrong with it.
+    """
+
+    def __init__(self, path, entry, problem):
+        self.path, self.entry, self.problem = str(path), entry, problem
+        where = f'{self.path}: {entry}' if entry else self.path
+        super().__init__(f'{where}: {problem}')

@@ -11,16 +11,18 @@ Newton matrix can be kept (and its inverse reused) for many steps. The first ste
 State ``y = [Q, V, F, F']`` (ndof + ndof + 2 n_fibres): configuration, generalised
 velocity, filtered active force and its rate. BDF: ``y_{n+1} - h = gamma f(y_{n+1})`` with
 ``h = 4/3 y_n - 1/3 y_{n-1}``, ``gamma = 2/3 dt`` (BDF2) or ``h = y_n``, ``gamma = dt``
-(BDF1). ``Q_{n+1} = h_Q + gamma V_{n+1}`` is eliminated, leaving ``u = [V, F, F']`` and
+(BDF1). ``Q_{n+1} = h_Q + gamma V_{n+1}`` is eliminated, leaving
 
     M(Q)(V - h_V) - gamma (G + forces) = 0
     F - h_F - gamma F' = 0
     F' - h_F' - gamma (M_act - F - 2 tau F') / tau^2 = 0.
 
 The reflex delay ``d`` is a whole number ``D`` of steps: eq. (1) reads the fibre lengths and
-rates of step ``n + 1 - D`` from a ring buffer, exactly on the grid, so the muscle drive is
-a known input of the step. With ``D = 0`` (the delay-free variant used for the reference
-comparison) the drive uses the current lengths and is solved inside the Newton iteration.
+rates of step ``n + 1 - D`` from a ring buffer, exactly on the grid, so the muscle drive
+``M_act`` is a known input of the step, the two filter equations are linear and solved in
+closed form first, and Newton's unknown is ``V`` alone. With ``D = 0`` (the delay-free
+variant used for the reference comparison) the drive uses the current lengths and Newton
+solves for ``u = [V, F, F']``.
 The Newton matrix is a finite-difference Jacobian of the residual, inverted and kept until
 the iteration fails to contract, then rebuilt at the current point.
 """
@@ -41,42 +43,74 @@ _FD_STEP = 1.5e-8
 
 
 @njit(cache=True)
-def residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay):
-    """BDF residual of the reduced unknown ``u = [V, F, F']`` (see module docstring)."""
+def filter_step(h_f, h_fd, gamma, drive, tau):
+    """BDF step of the linear force filter for a known drive: ``(F, F')`` in closed form.
+
+    Solves ``F - h_F = gamma F'`` and ``F' - h_F' = gamma (M - F - 2 tau F') / tau^2``.
+    """
+    fd = (h_fd + gamma * (drive - h_f) / (tau * tau)) / (1.0 + gamma / tau) ** 2
+    return h_f + gamma * fd, fd
+
+
+@njit(cache=True)
+def residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known):
+    """BDF residual (see module docstring).
+
+    With the reflex delay the unknown is ``u = V`` and ``f_known = [F, F']`` of the step
+    (already solved by :func:`filter_step`); delay-free, ``u = [V, F, F']``.
+    """
     n, m = kern.ndof, kern.n_fibres
     v = u[:n]
-    f = u[n:n + m]
-    fd = u[n + m:]
-    q = h[:n] + gamma * v
-    gen, length, rate = system.forces(kern, q, v, f, True, True)
     if use_delay:
-        drive = system.muscle_drive(kern, lam, l_del, ld_del)
+        f = f_known[:m]
     else:
+        f = u[n:n + m]
+    q = h[:n] + gamma * v
+    gen, ma, length, rate, _ = system.dynamics(kern, q, v, f, v - h[n:2 * n], True, True)
+    res = np.empty(u.size)
+    res[:n] = ma - gamma * gen
+    if not use_delay:
+        fd = u[n + m:]
         drive = system.muscle_drive(kern, lam, length, rate)
-    res = np.empty(n + 2 * m)
-    res[:n] = system.mass_times(kern, q, v - h[n:2 * n]) - gamma * gen
-    res[n:n + m] = f - h[2 * n:2 * n + m] - gamma * fd
-    res[n + m:] = fd - h[2 * n + m:] - gamma * muscles.force_filter_rhs(f, fd, drive, kern.tau)
+        res[n:n + m] = f - h[2 * n:2 * n + m] - gamma * fd
+        res[n + m:] = (fd - h[2 * n + m:]
+                       - gamma * muscles.force_filter_rhs(f, fd, drive, kern.tau))
     return res
 
 
 @njit(cache=True)
-def newton_matrix_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay, scale):
+def newton_matrix_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, scale):
     """Inverse of the finite-difference Jacobian ``dR/du`` at ``u``.
 
     ``scale`` (len(u),) holds typical magnitudes of ``u``: the difference step of component
     k is ``_FD_STEP * max(|u_k|, scale_k)``.
     """
     size = u.size
-    r0 = residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay)
+    r0 = residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known)
     jac = np.empty((size, size))
     up = u.copy()
     for k in range(size):
         step = _FD_STEP * max(abs(u[k]), scale[k])
         up[k] = u[k] + step
-        jac[:, k] = (residual(kern, up, h, gamma, lam, l_del, ld_del, use_delay) - r0) / step
+        jac[:, k] = (residual(kern, up, h, gamma, lam, l_del, ld_del, use_delay, f_known)
+                     - r0) / step
         up[k] = u[k]
+    if not np.all(np.isfinite(jac)):
+        return np.full((size, size), np.nan)     # the step then reports NON_FINITE
     return np.linalg.inv(jac)
+
+
+@njit(cache=True)
+def broyden_update(jinv, du, dres):
+    """"Good" Broyden rank-one update of the inverse Newton matrix, in place.
+
+    After a step ``du`` that changed the residual by ``dres``, makes ``jinv dres = du``
+    (Sherman-Morrison form), so a kept matrix follows slow changes of the Jacobian.
+    """
+    jd = jinv @ dres
+    denom = du @ jd
+    if abs(denom) > 1e-300:
+        jinv += np.outer(du - jd, du @ jinv) / denom
 
 
 @njit(cache=True)
@@ -84,57 +118,76 @@ def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, jinv, t
              max_iter, counters):
     """One BDF step. Returns ``(y_{n+1}, status)``; ``jinv`` is updated in place.
 
-    ``tol`` (ndof + 2 n_fibres,) are absolute tolerances on the Newton update of
-    ``u = [V, F, F']`` and ``typical`` their typical magnitudes; ``counters`` (4,) int accumulates [residual evaluations, Jacobian
-    evaluations, Newton iterations, failed iterations].
+    ``tol`` and ``typical`` (len(u),) are absolute tolerances on the Newton update of the
+    unknown ``u`` (``V``, or ``[V, F, F']`` delay-free) and its typical magnitudes;
+    ``counters`` (4,) int accumulates [residual evaluations, Jacobian evaluations, Newton
+    iterations, failed Newton attempts].
     """
     n, m = kern.ndof, kern.n_fibres
     if order == 2:
         h = (4.0 * y_n - y_nm1) / 3.0
         gamma = 2.0 * dt / 3.0
-        pred = 2.0 * y_n[n:] - y_nm1[n:]
     else:
         h = y_n.copy()
         gamma = dt
-        pred = y_n[n:].copy()
+    size = n if use_delay else n + 2 * m
+    if order == 2:
+        pred = 2.0 * y_n[n:n + size] - y_nm1[n:n + size]
+    else:
+        pred = y_n[n:n + size].copy()
+    f_known = np.zeros(2 * m)
+    if use_delay:
+        # eq. (1)-(2) from the delayed lengths: the filter step is linear and known
+        drive = system.muscle_drive(kern, lam, l_del, ld_del)
+        f_new, fd_new = filter_step(h[2 * n:2 * n + m], h[2 * n + m:], gamma, drive, kern.tau)
+        f_known[:m] = f_new
+        f_known[m:] = fd_new
     # Attempt 0 keeps the matrix of earlier steps (modified Newton); attempt 1 rebuilds it at
     # the predictor and restarts from there (a stale matrix can lead far astray); attempt 2
     # is a full Newton iteration, rebuilding the matrix at every iterate, for steps where the
     # solution is far from the predictor in a strongly nonlinear region.
     u = pred.copy()
+    res_prev = np.zeros(size)
+    du = np.zeros(size)
+    converged = False
     for attempt in range(3):
         last = 1e300
         for it in range(max_iter * (attempt + 1)):
             if attempt == 2 and it > 0:
                 jinv[:, :] = newton_matrix_inverse(kern, u, h, gamma, lam, l_del, ld_del,
-                                                   use_delay, typical)
+                                                   use_delay, f_known, typical)
                 counters[1] += 1
-            res = residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay)
+            res = residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known)
             counters[0] += 1
             counters[2] += 1
+            if it > 0 and attempt < 2:
+                broyden_update(jinv, du, res - res_prev)
             du = -(jinv @ res)
             err = np.max(np.abs(du) / tol)
             if not np.isfinite(err) or (attempt < 2 and err > _MIN_CONTRACTION * last):
                 break
             u += du
             if err <= 1.0:
-                y = np.empty_like(y_n)
-                y[:n] = h[:n] + gamma * u[:n]
-                y[n:] = u
-                return y, OK
+                converged = True
+                break
             last = err
+            res_prev = res
+        if converged:
+            break
         counters[3] += 1
         if attempt == 0 or not np.all(np.isfinite(u)):
             u = pred.copy()
         jinv[:, :] = newton_matrix_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay,
-                                           typical)
+                                           f_known, typical)
         counters[1] += 1
     y = np.empty_like(y_n)
     y[:n] = h[:n] + gamma * u[:n]
-    y[n:] = u
+    y[n:n + size] = u
+    if use_delay:
+        y[2 * n:] = f_known
     if not np.all(np.isfinite(y)):
         return y, NON_FINITE
-    return y, NOT_CONVERGED
+    return y, OK if converged else NOT_CONVERGED
 
 
 @njit(cache=True)

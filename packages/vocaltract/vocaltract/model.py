@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 from scipy import optimize
 
-from . import fem, integrate, muscles, system
+from . import bones, fem, integrate, muscles, system
 from .errors import ConfigError, DivergenceError
 
 #: Repository root (packages/vocaltract/vocaltract/model.py -> root).
@@ -131,6 +131,9 @@ class Model:
             typ_v[k.ij + BONE_DOFS.index(name)] = _TYPICAL_ANGULAR_VELOCITY
         typ_f = np.full(k.n_fibres, _TYPICAL_FORCE)
         self.typical = np.concatenate([typ_v, typ_f, typ_f / k.tau])
+        if self.delay_steps > 0:       # Newton's unknown is V alone (see integrate)
+            self.tol = self.tol[:k.ndof]
+            self.typical = self.typical[:k.ndof]
         self._jinv = np.zeros((self.tol.size, self.tol.size))
         self._jinv_valid = False
         self._counters = np.zeros(4, np.int64)
@@ -248,13 +251,17 @@ class Model:
         every = record_every if record_every > 0 else steps + 1
         out = np.empty((steps // every, state.y.size))
         hist_l, hist_ld = state.hist_l.copy(), state.hist_ld.copy()
-        if not self._jinv_valid:
-            self._rebuild_newton_matrix(state, lambdas[0])
-        y, y_prev, order, done, status = integrate.run(
-            self.kernel, state.y, state.y_prev, state.order, self.dt, lambdas, hist_l,
-            hist_ld, state.step, self.delay_steps, self._jinv, self.tol, self.typical,
-            self.max_iter,
-            self._counters, every, out)
+        try:
+            if not self._jinv_valid:
+                self._rebuild_newton_matrix(state, lambdas[0])
+            y, y_prev, order, done, status = integrate.run(
+                self.kernel, state.y, state.y_prev, state.order, self.dt, lambdas, hist_l,
+                hist_ld, state.step, self.delay_steps, self._jinv, self.tol, self.typical,
+                self.max_iter, self._counters, every, out)
+        except np.linalg.LinAlgError as exc:      # singular Newton matrix
+            self._jinv_valid = False
+            raise DivergenceError(f"singular Newton matrix after t = {state.t:.4f} s: "
+                                  f"{exc}") from exc
         if status != integrate.OK:
             t_fail = state.t + (done + 1) * self.dt
             what = "non-finite state" if status == integrate.NON_FINITE else \
@@ -270,8 +277,8 @@ class Model:
         n = k.ndof
         gamma = self.dt if state.order == 1 else 2.0 * self.dt / 3.0
         self._jinv[:, :] = integrate.newton_matrix_inverse(
-            k, state.y[n:], state.y, gamma, lam, state.hist_l[0], state.hist_ld[0],
-            self.delay_steps > 0, self.typical)
+            k, state.y[n:n + self.tol.size], state.y, gamma, lam, state.hist_l[0],
+            state.hist_ld[0], self.delay_steps > 0, state.y[2 * n:], self.typical)
         self._jinv_valid = True
         self._counters[1] += 1
 
@@ -350,10 +357,10 @@ class Model:
         """MN (jaw incisor tip), TT, TB, TD (upper-surface nodes) positions (2,) m."""
         k = self.kernel
         x = self.node_positions_q(q)
-        mn, _, _, _ = system.bones.jaw_point(q[k.ij:k.ij + 2], np.zeros(2),
-                                             np.asarray(self.geometry.jaw_mn) - k.c0, k.c0,
-                                             k.e_occ, k.n_occ, k.a1, k.a2)
-        out = {"MN": mn}
+        mn, _, _, _, _, _ = bones.points_state(
+            k, np.array([bones.JAW]), np.zeros(1, np.int64),
+            (np.asarray(self.geometry.jaw_mn) - k.c0).reshape(1, 2), q, np.zeros_like(q))
+        out = {"MN": mn[0]}
         for name, node in self.geometry.landmark_nodes.items():
             out[name] = x[node].copy()
         return out

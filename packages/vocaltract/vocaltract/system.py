@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from . import bones, contact, muscles
-from .bones import FIXED, HYOID, JAW, LARYNX, TONGUE
+from .bones import HYOID, JAW, TONGUE
 from .errors import ConfigError
 
 Kernel = namedtuple("Kernel", [
@@ -42,7 +42,7 @@ Kernel = namedtuple("Kernel", [
     # hyoid and larynx
     "g0", "m_hyoid", "i_hyoid", "x_larynx", "m_larynx", "gravity",
     # fibres as chains of points
-    "fib_ptr", "pt_body", "pt_node", "pt_r",
+    "fib_ptr", "pt_body", "pt_node", "pt_r", "node_pts",
     # muscle parameters per fibre
     "rho", "f_max", "k_p", "l_rest", "fv", "c", "mu", "tau",
     # palate segments
@@ -127,6 +127,7 @@ def build_kernel(geometry, params, fe) -> Kernel:
         gravity=float(params["gravity_m_per_s2"]),
         fib_ptr=np.asarray(ptr, np.int64), pt_body=np.asarray(pts_body, np.int64),
         pt_node=np.asarray(pts_node, np.int64), pt_r=np.asarray(pts_r, float).reshape(-1, 2),
+        node_pts=np.arange(n_nodes, dtype=np.int64),
         rho=np.asarray(geometry.fibre_rho, float), f_max=np.asarray(geometry.fibre_f_max, float),
         k_p=np.asarray(geometry.fibre_k_p, float),
         l_rest=np.asarray(geometry.fibre_rest_length, float), fv=fv,
@@ -176,108 +177,59 @@ def rest_configuration(kern: Kernel, geometry) -> np.ndarray:
 
 
 @njit(cache=True)
-def body_point(kern, body, node, r, q, qd):
-    """Position, velocity, Jacobian (2, 3), its DOF indices (3,), count and ``Jdot qdot``.
-
-    ``body`` is a :mod:`bones` code; tongue points are given by ``node`` and resolve to
-    their attachment (free node, jaw or hyoid).
-    """
-    jac = np.zeros((2, 3))
-    dofs = np.zeros(3, np.int64)
-    if body == TONGUE:
-        body = kern.node_body[node]
-        r = kern.node_r[node]
-        if body == TONGUE:
-            d = kern.node_dof[node]
-            jac[0, 0] = 1.0
-            jac[1, 1] = 1.0
-            dofs[0] = d
-            dofs[1] = d + 1
-            return (q[d:d + 2].copy(), qd[d:d + 2].copy(), jac, dofs, 2, np.zeros(2))
-    if body == JAW:
-        j = kern.ij
-        p, v, jj, bias = bones.jaw_point(q[j:j + 2], qd[j:j + 2], r, kern.c0, kern.e_occ,
-                                         kern.n_occ, kern.a1, kern.a2)
-        jac[:, :2] = jj
-        dofs[0] = j
-        dofs[1] = j + 1
-        return p, v, jac, dofs, 2, bias
-    if body == HYOID:
-        h = kern.ih
-        p, v, jh, bias = bones.hyoid_point(q[h:h + 3], qd[h:h + 3], r, kern.g0)
-        jac[:, :] = jh
-        dofs[0] = h
-        dofs[1] = h + 1
-        dofs[2] = h + 2
-        return p, v, jac, dofs, 3, bias
-    if body == LARYNX:
-        jac[1, 0] = 1.0
-        dofs[0] = kern.il
-        return (np.array([kern.x_larynx, q[kern.il]]), np.array([0.0, qd[kern.il]]), jac,
-                dofs, 1, np.zeros(2))
-    return r.copy(), np.zeros(2), jac, dofs, 0, np.zeros(2)   # FIXED: skull, sternum
-
-
-@njit(cache=True)
-def add_jt(gen, jac, dofs, nd, f):
-    """``gen[dofs] += J^T f`` for a point force ``f`` (2,)."""
+def add_jt(gen, jac, dofs, nd, fx, fy):
+    """``gen[dofs] += J^T f`` for one point force ``(fx, fy)``."""
     for k in range(nd):
-        gen[dofs[k]] += jac[0, k] * f[0] + jac[1, k] * f[1]
+        gen[dofs[k]] += jac[0, k] * fx + jac[1, k] * fy
 
 
 @njit(cache=True)
 def node_states(kern, q, qd):
     """Node positions (N, 2), velocities (N, 2) and ``Jdot Qdot`` accelerations (N, 2)."""
-    n = kern.n_nodes
-    x = np.empty((n, 2))
-    v = np.empty((n, 2))
-    b = np.zeros((n, 2))
-    dummy = np.zeros(2)
-    for i in range(n):
-        p, vel, _, _, _, bias = body_point(kern, TONGUE, i, dummy, q, qd)
-        x[i] = p
-        v[i] = vel
-        b[i] = bias
-    return x, v, b
+    p, v, b, _, _, _ = bones.points_state(kern, kern.node_body * 0, kern.node_pts, kern.node_r,
+                                    q, qd)
+    return p, v, b
+
+
+@njit(cache=True)
+def fibre_points(kern, q, qd):
+    """:func:`points_state` of every fibre point."""
+    return bones.points_state(kern, kern.pt_body, kern.pt_node, kern.pt_r, q, qd)
+
+
+@njit(cache=True)
+def segment_sums(kern, p, v):
+    """Fibre lengths ``l`` (m) and rates ``ldot`` (m/s) from point positions and velocities."""
+    m = kern.n_fibres
+    length = np.zeros(m)
+    rate = np.zeros(m)
+    for i in range(m):
+        for k in range(kern.fib_ptr[i], kern.fib_ptr[i + 1] - 1):
+            dx, dy = p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1]
+            seg = np.sqrt(dx * dx + dy * dy)
+            length[i] += seg
+            rate[i] += (dx * (v[k + 1, 0] - v[k, 0]) + dy * (v[k + 1, 1] - v[k, 1])) / seg
+    return length, rate
 
 
 @njit(cache=True)
 def fibre_kinematics(kern, q, qd):
     """Fibre lengths ``l`` (m) and lengthening rates ``ldot`` (m/s), (n_fibres,) each."""
-    m = kern.n_fibres
-    length = np.zeros(m)
-    rate = np.zeros(m)
-    for i in range(m):
-        p_prev = np.zeros(2)
-        v_prev = np.zeros(2)
-        for k in range(kern.fib_ptr[i], kern.fib_ptr[i + 1]):
-            p, v, _, _, _, _ = body_point(kern, kern.pt_body[k], kern.pt_node[k],
-                                          kern.pt_r[k], q, qd)
-            if k > kern.fib_ptr[i]:
-                d = p - p_prev
-                seg = np.sqrt(d[0] ** 2 + d[1] ** 2)
-                length[i] += seg
-                rate[i] += (d[0] * (v[0] - v_prev[0]) + d[1] * (v[1] - v_prev[1])) / seg
-            p_prev = p
-            v_prev = v
-    return length, rate
+    p, v, _, _, _, _ = fibre_points(kern, q, qd)
+    return segment_sums(kern, p, v)
 
 
 @njit(cache=True)
 def fibre_jacobian(kern, q):
     """``J_l = dl/dQ`` (n_fibres, ndof), 1 or m/rad."""
+    p, _, _, jac, dofs, nd = fibre_points(kern, q, np.zeros(kern.ndof))
     jl = np.zeros((kern.n_fibres, kern.ndof))
-    zero = np.zeros(kern.ndof)
     for i in range(kern.n_fibres):
-        start, stop = kern.fib_ptr[i], kern.fib_ptr[i + 1]
-        for k in range(start, stop - 1):
-            pa, _, ja, da, na, _ = body_point(kern, kern.pt_body[k], kern.pt_node[k],
-                                              kern.pt_r[k], q, zero)
-            pb, _, jb, db, nb, _ = body_point(kern, kern.pt_body[k + 1], kern.pt_node[k + 1],
-                                              kern.pt_r[k + 1], q, zero)
-            u = (pb - pa) / np.sqrt(((pb - pa) ** 2).sum())
-            add_jt(jl[i], jb, db, nb, u)
-            add_jt(jl[i], ja, da, na, -u)
+        for k in range(kern.fib_ptr[i], kern.fib_ptr[i + 1] - 1):
+            dx, dy = p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1]
+            seg = np.sqrt(dx * dx + dy * dy)
+            add_jt(jl[i], jac[k + 1], dofs[k + 1], nd[k + 1], dx / seg, dy / seg)
+            add_jt(jl[i], jac[k], dofs[k], nd[k], -dx / seg, -dy / seg)
     return jl
 
 
@@ -285,97 +237,141 @@ def fibre_jacobian(kern, q):
 
 
 @njit(cache=True)
-def apply_tensions(kern, q, qd, tension, gen):
-    """Add ``-J_l^T f`` (the generalised forces of fibre tensions ``f`` >= 0) to ``gen``."""
+def apply_tensions(kern, p, jac, dofs, nd, tension, gen):
+    """Add ``-J_l^T f`` (generalised forces of fibre tensions ``f`` >= 0, N) to ``gen``."""
     for i in range(kern.n_fibres):
-        start, stop = kern.fib_ptr[i], kern.fib_ptr[i + 1]
-        for k in range(start, stop - 1):
-            pa, _, ja, da, na, _ = body_point(kern, kern.pt_body[k], kern.pt_node[k],
-                                              kern.pt_r[k], q, qd)
-            pb, _, jb, db, nb, _ = body_point(kern, kern.pt_body[k + 1], kern.pt_node[k + 1],
-                                              kern.pt_r[k + 1], q, qd)
-            u = (pb - pa) / np.sqrt(((pb - pa) ** 2).sum())
-            add_jt(gen, ja, da, na, tension[i] * u)      # pulls a towards b
-            add_jt(gen, jb, db, nb, -tension[i] * u)     # and b towards a
+        f = tension[i]
+        for k in range(kern.fib_ptr[i], kern.fib_ptr[i + 1] - 1):
+            dx, dy = p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1]
+            seg = np.sqrt(dx * dx + dy * dy)
+            ux, uy = f * dx / seg, f * dy / seg
+            add_jt(gen, jac[k], dofs[k], nd[k], ux, uy)            # pulls k towards k + 1
+            add_jt(gen, jac[k + 1], dofs[k + 1], nd[k + 1], -ux, -uy)
 
 
 @njit(cache=True)
-def passive_forces(kern, q, qd, with_contact):
-    """Generalised forces of gravity, tongue elasticity/damping and contact, minus ``C Qdot``.
+def jaw_com(kern, q, qd):
+    """Jaw centre-of-mass position (2,), velocity, ``Jdot qdot`` and Jacobian (2, 2)."""
+    p, v, b, jac, _, _ = bones.points_state(kern, np.array([JAW]), np.zeros(1, np.int64),
+                                      kern.r_com.reshape(1, 2), q, qd)
+    return p[0], v[0], b[0], jac[0, :, :2]
 
-    Returns ``gen`` (ndof,) and the nodal contact forces (N, 2), N.
+
+@njit(cache=True)
+def dynamics(kern, q, qd, force_state, accel, with_muscles, with_contact):
+    """Everything of eq. (A7) at ``(Q, Qdot)`` in one pass.
+
+    Returns ``gen`` (ndof,): all generalised forces (gravity, tongue elasticity and damping,
+    contact, fibre tensions from the filtered forces ``force_state``) minus the
+    velocity-dependent term ``C(Q, Qdot) Qdot``; ``M(Q) accel`` (ndof,) for a given
+    ``accel`` (ndof,); the fibre lengths and rates (n_fibres,); the nodal contact forces
+    (N, 2).
     """
-    x, v, b = node_states(kern, q, qd)
-    disp = x.ravel() - kern.x0 + kern.beta * v.ravel()
-    fn = -(kern.stiffness @ disp) + kern.gravity_load
-    # velocity-dependent term of the tongue: J^T M_t (Jdot Qdot), nonzero on attached nodes
+    x, v, b, jac, dofs, nd = bones.points_state(kern, kern.node_body * 0, kern.node_pts,
+                                          kern.node_r, q, qd)
+    n_nodes = kern.n_nodes
+    # tongue nodal forces: elasticity + Rayleigh damping + weight (Appendix, V_t), and the
+    # velocity-dependent term J^T M_t (Jdot Qdot), nonzero on attached nodes only
+    fn = kern.gravity_load - kern.stiffness @ (x.ravel() - kern.x0 + kern.beta * v.ravel())
     for a in kern.attached:
         for c in range(2):
-            fn -= kern.mass[:, 2 * a + c] * b[a, c]
-    fc = np.zeros((kern.n_nodes, 2))
+            if b[a, c] != 0.0:
+                fn -= kern.mass[:, 2 * a + c] * b[a, c]
+    fn = fn.reshape(n_nodes, 2)
+    fc = np.zeros((n_nodes, 2))
     if with_contact:
         contact.contact_forces(x, kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
                                kern.contact_width, kern.contact_cutoff, fc)
-    fn = fn.reshape(-1, 2) + fc
+    # M_t (J accel) for the inertia product
+    xa = np.empty(2 * n_nodes)
+    for i in range(n_nodes):
+        ax = 0.0
+        ay = 0.0
+        for k in range(nd[i]):
+            ax += jac[i, 0, k] * accel[dofs[i, k]]
+            ay += jac[i, 1, k] * accel[dofs[i, k]]
+        xa[2 * i] = ax
+        xa[2 * i + 1] = ay
+    ma_nodes = kern.mass @ xa
     gen = np.zeros(kern.ndof)
-    dummy = np.zeros(2)
-    for i in range(kern.n_nodes):
-        _, _, jac, dofs, nd, _ = body_point(kern, TONGUE, i, dummy, q, qd)
-        add_jt(gen, jac, dofs, nd, fn[i])
-    # jaw: weight at the centre of mass and its velocity-dependent term m_j J_G^T (Jdot qdot)
+    ma = np.zeros(kern.ndof)
+    for i in range(n_nodes):
+        add_jt(gen, jac[i], dofs[i], nd[i], fn[i, 0] + fc[i, 0], fn[i, 1] + fc[i, 1])
+        add_jt(ma, jac[i], dofs[i], nd[i], ma_nodes[2 * i], ma_nodes[2 * i + 1])
+    # jaw: weight at the centre of mass, m_j J_G^T (Jdot qdot), inertia (A1)
     j = kern.ij
-    _, _, jg, bg = bones.jaw_point(q[j:j + 2], qd[j:j + 2], kern.r_com, kern.c0, kern.e_occ,
-                                   kern.n_occ, kern.a1, kern.a2)
-    fj = np.array([0.0, -kern.m_jaw * kern.gravity]) - kern.m_jaw * bg
-    gen[j] += jg[0, 0] * fj[0] + jg[1, 0] * fj[1]
-    gen[j + 1] += jg[0, 1] * fj[0] + jg[1, 1] * fj[1]
-    gen[kern.ih + 1] -= kern.m_hyoid * kern.gravity
+    _, _, bg, jg = jaw_com(kern, q, qd)
+    fjx = -kern.m_jaw * bg[0]
+    fjy = -kern.m_jaw * (kern.gravity + bg[1])
+    agx = jg[0, 0] * accel[j] + jg[0, 1] * accel[j + 1]
+    agy = jg[1, 0] * accel[j] + jg[1, 1] * accel[j + 1]
+    for c in range(2):
+        gen[j + c] += jg[0, c] * fjx + jg[1, c] * fjy
+        ma[j + c] += kern.m_jaw * (jg[0, c] * agx + jg[1, c] * agy)
+    ma[j + 1] += kern.i_jaw_com * accel[j + 1]
+    h = kern.ih
+    gen[h + 1] -= kern.m_hyoid * kern.gravity
     gen[kern.il] -= kern.m_larynx * kern.gravity
-    return gen, fc
+    ma[h] += kern.m_hyoid * accel[h]
+    ma[h + 1] += kern.m_hyoid * accel[h + 1]
+    ma[h + 2] += kern.i_hyoid * accel[h + 2]
+    ma[kern.il] += kern.m_larynx * accel[kern.il]
+    # muscles
+    pp, pv, _, pj, pd, pn = fibre_points(kern, q, qd)
+    length, rate = segment_sums(kern, pp, pv)
+    if with_muscles:
+        tension = muscles.fibre_tension(force_state, length, rate, kern.l_rest, kern.fv,
+                                        kern.k_p)
+        apply_tensions(kern, pp, pj, pd, pn, tension, gen)
+    return gen, ma, length, rate, fc
 
 
 @njit(cache=True)
 def mass_times(kern, q, a):
     """``M(Q) a`` of eq. (A5) for a generalised acceleration or velocity ``a`` (ndof,)."""
-    x_a = np.empty(2 * kern.n_nodes)
-    jacs = np.zeros((kern.n_nodes, 2, 3))
-    dofs = np.zeros((kern.n_nodes, 3), np.int64)
-    nds = np.zeros(kern.n_nodes, np.int64)
-    dummy = np.zeros(2)
-    for i in range(kern.n_nodes):
-        _, vel, jac, dd, nd, _ = body_point(kern, TONGUE, i, dummy, q, a)
-        x_a[2 * i:2 * i + 2] = vel
-        jacs[i] = jac
-        dofs[i] = dd
-        nds[i] = nd
-    f = kern.mass @ x_a
-    out = np.zeros(kern.ndof)
-    for i in range(kern.n_nodes):
-        add_jt(out, jacs[i], dofs[i], nds[i], f[2 * i:2 * i + 2])
-    j = kern.ij
-    _, vg, jg, _ = bones.jaw_point(q[j:j + 2], a[j:j + 2], kern.r_com, kern.c0, kern.e_occ,
-                                   kern.n_occ, kern.a1, kern.a2)
-    out[j] += kern.m_jaw * (jg[0, 0] * vg[0] + jg[1, 0] * vg[1])
-    out[j + 1] += kern.m_jaw * (jg[0, 1] * vg[0] + jg[1, 1] * vg[1]) + kern.i_jaw_com * a[j + 1]
-    h = kern.ih
-    out[h] += kern.m_hyoid * a[h]
-    out[h + 1] += kern.m_hyoid * a[h + 1]
-    out[h + 2] += kern.i_hyoid * a[h + 2]
-    out[kern.il] += kern.m_larynx * a[kern.il]
-    return out
+    _, ma, _, _, _ = dynamics(kern, q, np.zeros(kern.ndof), np.zeros(kern.n_fibres), a,
+                              False, False)
+    return ma
 
 
 @njit(cache=True)
 def mass_matrix(kern, q):
-    """``M(Q)`` (ndof, ndof) assembled column by column from :func:`mass_times`."""
+    """``M(Q)`` (ndof, ndof) of eq. (A5): ``J^T M_t J`` plus the bones' inertia."""
     n = kern.ndof
-    m = np.empty((n, n))
-    e = np.zeros(n)
-    for k in range(n):
-        e[k] = 1.0
-        m[:, k] = mass_times(kern, q, e)
-        e[k] = 0.0
+    _, _, _, jac, dofs, nd = bones.points_state(kern, kern.node_body * 0, kern.node_pts,
+                                          kern.node_r, q, np.zeros(n))
+    jfull = np.zeros((2 * kern.n_nodes, n))
+    for i in range(kern.n_nodes):
+        for k in range(nd[i]):
+            jfull[2 * i, dofs[i, k]] = jac[i, 0, k]
+            jfull[2 * i + 1, dofs[i, k]] = jac[i, 1, k]
+    m = jfull.T @ (kern.mass @ jfull)
+    j = kern.ij
+    _, _, _, jg = jaw_com(kern, q, np.zeros(n))
+    m[j:j + 2, j:j + 2] += kern.m_jaw * (np.ascontiguousarray(jg.T) @ np.ascontiguousarray(jg))
+    m[j + 1, j + 1] += kern.i_jaw_com
+    h = kern.ih
+    m[h, h] += kern.m_hyoid
+    m[h + 1, h + 1] += kern.m_hyoid
+    m[h + 2, h + 2] += kern.i_hyoid
+    m[kern.il, kern.il] += kern.m_larynx
     return m
+
+
+@njit(cache=True)
+def passive_forces(kern, q, qd, with_contact):
+    """Generalised forces without muscles (ndof,) and the nodal contact forces (N, 2), N."""
+    gen, _, _, _, fc = dynamics(kern, q, qd, np.zeros(kern.n_fibres), np.zeros(kern.ndof),
+                                False, with_contact)
+    return gen, fc
+
+
+@njit(cache=True)
+def forces(kern, q, qd, force_state, with_muscles, with_contact):
+    """All generalised forces (ndof,) except inertia, plus ``l`` and ``ldot`` (n_fibres,)."""
+    gen, _, length, rate, _ = dynamics(kern, q, qd, force_state, np.zeros(kern.ndof),
+                                       with_muscles, with_contact)
+    return gen, length, rate
 
 
 @njit(cache=True)
@@ -386,18 +382,6 @@ def muscle_drive(kern, lam, l_del, ld_del):
 
 
 @njit(cache=True)
-def forces(kern, q, qd, force_state, with_muscles, with_contact):
-    """All generalised forces (ndof,) except inertia, plus ``l`` and ``ldot`` (n_fibres,)."""
-    gen, _ = passive_forces(kern, q, qd, with_contact)
-    length, rate = fibre_kinematics(kern, q, qd)
-    if with_muscles:
-        tension = muscles.fibre_tension(force_state, length, rate, kern.l_rest, kern.fv,
-                                        kern.k_p)
-        apply_tensions(kern, q, qd, tension, gen)
-    return gen, length, rate
-
-
-@njit(cache=True)
 def energy(kern, q, qd):
     """Total mechanical energy (J) without muscles: kinetic + elastic + gravity + contact."""
     kinetic = 0.5 * qd @ mass_times(kern, q, qd)
@@ -405,9 +389,7 @@ def energy(kern, q, qd):
     u = x.ravel() - kern.x0
     elastic = 0.5 * u @ (kern.stiffness @ u)
     grav = -(kern.gravity_load @ x.ravel())
-    j = kern.ij
-    pg, _, _, _ = bones.jaw_point(q[j:j + 2], qd[j:j + 2], kern.r_com, kern.c0, kern.e_occ,
-                                  kern.n_occ, kern.a1, kern.a2)
+    pg, _, _, _ = jaw_com(kern, q, qd)
     grav += kern.gravity * (kern.m_jaw * pg[1] + kern.m_hyoid * q[kern.ih + 1]
                             + kern.m_larynx * q[kern.il])
     fc = np.zeros((kern.n_nodes, 2))

@@ -1,0 +1,223 @@
+"""Commander node: plays a command trajectory (six commands + cocontraction) on ``commands``.
+
+The trajectory (a YAML file, :mod:`vocaltract.trajectory`) is sampled on a timer of the node
+clock at ``rate_hz`` and published as ``vocaltract_msgs/Commands`` stamped with the node
+clock. With ``use_sim_time:=true`` both the timer and the stamps follow ``/clock``: the
+commander plays in simulation time and stands still while the simulation is paused.
+
+Time base: the trajectory's t = 0 is the first tick after the node starts (or after a
+restart, or after a new trajectory is loaded) plus ``start_delay_s``; during the delay the
+trajectory's initial values are published. At the end the trajectory either loops
+(``loop:=true``) or holds: the node keeps publishing the final values at ``rate_hz``, so a
+simulator always has fresh commands. If the clock jumps back (a simulation reset), the
+trajectory restarts.
+
+Runtime changes: setting ``trajectory`` (even to its current value, to reload an edited
+file) loads and validates the file in the parameter callback; a bad file is refused with the loader's message (file, entry, problem) as the
+reason and the old trajectory keeps playing; a good one starts from t = 0 at the next tick.
+``loop``, ``start_delay_s`` (next start) and ``cocontraction_override`` take effect at once;
+``rate_hz`` is read-only. The service ``~/restart`` (std_srvs/Trigger) restarts the current
+trajectory from t = 0.
+
+Run::
+
+    commander --ros-args --params-file config/commander.yaml -p trajectory:=vowels
+"""
+
+import sys
+import threading
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+import rclpy
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_msgs.msg import Header
+from std_srvs.srv import Trigger
+from vocaltract.errors import TrajectoryError, VocalTractError
+from vocaltract.trajectory import COMMANDS, load_trajectory
+from vocaltract_msgs.msg import Commands
+from vocaltract_ros.topics import COMMANDS as COMMANDS_TOPIC
+
+#: Trajectory played when none is given (config/trajectories/neutral.yaml).
+DEFAULT_TRAJECTORY = 'neutral'
+#: Default publish rate [Hz].
+DEFAULT_RATE_HZ = 100.0
+#: Publish rate bounds [Hz].
+MIN_RATE_HZ, MAX_RATE_HZ = 0.1, 1000.0
+#: Longest start delay [s].
+MAX_START_DELAY_S = 3600.0
+#: History depth of the commands publisher [messages].
+QOS_DEPTH = 10
+
+
+class CommanderError(VocalTractError):
+    """The commander cannot start (e.g. its initial trajectory is malformed)."""
+
+
+class Commander(Node):
+    """Publishes a command trajectory on ``commands`` at a fixed rate of the node clock.
+
+    Parameters (ROS)
+    ----------------
+    trajectory : str
+        Trajectory file (a path: contains ``/`` or ends in ``.yaml``) or a name in
+        ``config/trajectories``; setting it at runtime loads the new file.
+    rate_hz : float
+        Publish rate [Hz] (read-only).
+    loop : bool
+        Start over at the end instead of holding the final values.
+    start_delay_s : float
+        Delay between the first tick and the trajectory's t = 0 [s]; the initial values are
+        published meanwhile.
+    cocontraction_override : float
+        Cocontraction to publish instead of the file's [fraction, 0..1]; -1 = use the file.
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to :class:`rclpy.node.Node`.
+
+    Raises
+    ------
+    CommanderError
+        The initial parameters are invalid or the initial trajectory does not load.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__('commander', **kwargs)
+        # The play state below is shared by the timer, the restart service and parameter
+        # changes, which may run in different threads (a multi-threaded executor, or a direct
+        # set_parameters call).
+        self._lock = threading.Lock()
+        self._trajectory = None
+        self._origin_ns = None  # clock time of the trajectory's t = 0; None: next tick
+        self._last_ns = None
+        self._finished = False
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        try:
+            self._declare_parameters()
+        except InvalidParameterValueException as err:
+            self.get_logger().error(str(err))
+            Node.destroy_node(self)
+            raise CommanderError(str(err)) from err
+        self._publisher = self.create_publisher(Commands, COMMANDS_TOPIC, QOS_DEPTH)
+        self._restart_service = self.create_service(Trigger, '~/restart', self._on_restart)
+        self._timer = self.create_timer(1.0 / self.get_parameter('rate_hz').value, self._tick)
+
+    # -- parameters ---------------------------------------------------------------------
+
+    def _declare_parameters(self):
+        self.declare_parameter('trajectory', DEFAULT_TRAJECTORY, ParameterDescriptor(
+            description='Trajectory file (path: contains / or ends in .yaml) or name in '
+                        'config/trajectories; setting it loads the new file'))
+        self.declare_parameter('rate_hz', DEFAULT_RATE_HZ, ParameterDescriptor(
+            description='Publish rate [Hz]', read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=MIN_RATE_HZ,
+                                                     to_value=MAX_RATE_HZ)]))
+        self.declare_parameter('loop', False, ParameterDescriptor(
+            description='Start over at the end instead of holding the final values'))
+        self.declare_parameter('start_delay_s', 0.0, ParameterDescriptor(
+            description='Delay from the first tick to the trajectory start [s]',
+            floating_point_range=[FloatingPointRange(from_value=0.0,
+                                                     to_value=MAX_START_DELAY_S)]))
+        self.declare_parameter('cocontraction_override', -1.0, ParameterDescriptor(
+            description='Cocontraction to publish instead of the file\'s [fraction 0..1]; '
+                        '-1 = use the file',
+            floating_point_range=[FloatingPointRange(from_value=-1.0, to_value=1.0)]))
+
+    def _on_set_parameters(self, parameters):
+        trajectory = None
+        for param in parameters:
+            if param.name == 'trajectory':
+                try:
+                    trajectory = load_trajectory(param.value)
+                except TrajectoryError as err:
+                    self.get_logger().warning(f'trajectory refused: {err}')
+                    return SetParametersResult(successful=False, reason=str(err))
+            elif param.name == 'cocontraction_override' and \
+                    param.value != -1.0 and not 0.0 <= param.value <= 1.0:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'cocontraction_override must be -1 (use the file) or in [0, 1], '
+                           f'got {param.value:g}')
+        if trajectory is not None:  # every check passed: the parameters will be set
+            with self._lock:
+                self._trajectory = trajectory
+                self._origin_ns = None
+            self.get_logger().info(
+                f'playing {trajectory.name!r} ({trajectory.source}, '
+                f'{trajectory.duration_s:g} s) from the next tick')
+        return SetParametersResult(successful=True)
+
+    # -- playing --------------------------------------------------------------------------
+
+    @property
+    def trajectory(self):
+        """The trajectory being played (vocaltract.trajectory.Trajectory)."""
+        return self._trajectory
+
+    def _on_restart(self, request, response):
+        with self._lock:
+            self._origin_ns = None
+        response.success = True
+        response.message = f'restarting {self._trajectory.name!r} from t = 0 at the next tick'
+        self.get_logger().info(response.message)
+        return response
+
+    def _trajectory_time(self, now_ns, trajectory):
+        """Time in the trajectory [s] at clock time ``now_ns``; starts, loops, ends."""
+        if self._last_ns is not None and now_ns < self._last_ns and self._origin_ns is not None:
+            self.get_logger().info('the clock jumped back: restarting the trajectory')
+            self._origin_ns = None
+        self._last_ns = now_ns
+        if self._origin_ns is None:
+            delay_s = self.get_parameter('start_delay_s').value
+            self._origin_ns = now_ns + round(delay_s * 1e9)
+            self._finished = False
+        duration_ns = max(round(trajectory.duration_s * 1e9), 1)
+        elapsed_ns = now_ns - self._origin_ns
+        if elapsed_ns >= duration_ns:
+            if self.get_parameter('loop').value:
+                self._origin_ns += elapsed_ns // duration_ns * duration_ns
+                elapsed_ns = now_ns - self._origin_ns
+            elif not self._finished:
+                self._finished = True
+                self.get_logger().info(f'{trajectory.name!r} finished: holding its final '
+                                       f'values')
+        return max(elapsed_ns, 0) * 1e-9
+
+    def _tick(self):
+        now = self.get_clock().now()
+        with self._lock:
+            trajectory = self._trajectory
+            t = self._trajectory_time(now.nanoseconds, trajectory)
+        values = trajectory.sample(t)
+        override = self.get_parameter('cocontraction_override').value
+        msg = Commands(header=Header(stamp=now.to_msg()),
+                       cocontraction=values['cocontraction'] if override < 0.0 else override,
+                       **{name: values[name] for name in COMMANDS})
+        self._publisher.publish(msg)
+
+
+def main(args=None):
+    """Run the commander until SIGINT/SIGTERM; returns the exit status (1: cannot start)."""
+    rclpy.init(args=args)
+    status = 0
+    commander = None
+    try:
+        commander = Commander()
+        rclpy.spin(commander)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except CommanderError:
+        status = 1  # already logged by the node
+    finally:
+        if commander is not None:
+            commander.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,287 @@
+"""Command trajectories: the cyclic signal's fundamental, ramps, holds, targets, validation."""
+
+import math
+import runpy
+from pathlib import Path
+
+import numpy as np
+import pytest
+from vocaltract.errors import ConfigError, TrajectoryError
+from vocaltract.trajectory import (CHANNELS, COMMANDS, cyclic_wave, fundamental_factor,
+                                   load_trajectory, MAX_COMMAND_SD, parse_trajectory,
+                                   TRAJECTORY_DIR)
+
+ROOT = Path(__file__).resolve().parents[2]
+SHIPPED = sorted((ROOT / 'config' / 'trajectories').glob('*.yaml'))
+
+
+def _column(name):
+    return CHANNELS.index(name)
+
+
+def _fundamental(signal, samples_per_period, periods):
+    """Amplitude and phase (of a sine) of the fundamental of whole periods of a signal.
+
+    Sampling aliases the triangle's harmonics k = N +- 1, 2N +- 1, ... (amplitudes ~ 1/k^2)
+    onto the fundamental: a relative error ~ 2/N^2 with N samples per period.
+    """
+    spectrum = np.fft.rfft(signal[:samples_per_period * periods])
+    c = spectrum[periods] * 2.0 / (samples_per_period * periods)
+    # c = a cos + b sin components: signal ~ Re(c) cos(theta) - Im(c) sin(theta)
+    amplitude = abs(c)
+    phase = math.atan2(c.real, -c.imag)  # signal ~ amplitude * sin(theta + phase)
+    return amplitude, phase
+
+
+@pytest.mark.parametrize('frequency_hz, amplitude_sd, phase_deg',
+                         [(1.0, 2.0, 0.0), (3.0, 3.0, 45.0), (5.0, 2.0, -120.0)])
+def test_cyclic_fundamental_has_8_over_pi2_amplitude_and_the_phase(frequency_hz, amplitude_sd,
+                                                                   phase_deg):
+    periods, per_period = 4, 400
+    duration = periods / frequency_hz
+    trajectory = parse_trajectory({'segments': [{
+        'kind': 'cyclic', 'duration_s': duration,
+        'commands': {'tongue_body': {'frequency_hz': frequency_hz, 'amplitude_sd': amplitude_sd,
+                                     'phase_deg': phase_deg}}}]})
+    times = np.arange(periods * per_period) * (duration / (periods * per_period))
+    signal = trajectory.sample_array(times)[:, _column('tongue_body')]
+    amplitude, phase = _fundamental(signal, per_period, periods)
+    assert amplitude == pytest.approx(8.0 * amplitude_sd / math.pi ** 2, rel=1e-4)
+    assert math.remainder(phase - math.radians(phase_deg), 2 * math.pi) == \
+        pytest.approx(0.0, abs=1e-6)
+    # between -A and +A (the samples may straddle a peak: slope 4 A per period)
+    step = 4.0 * amplitude_sd / per_period
+    assert amplitude_sd - step <= signal.max() <= amplitude_sd + 1e-12
+    assert -amplitude_sd - 1e-12 <= signal.min() <= -amplitude_sd + step
+    others = np.delete(trajectory.sample_array(times), _column('tongue_body'), axis=1)
+    assert not others.any()
+
+
+def test_cyclic_wave_is_the_triangle_with_the_phase_of_sin():
+    theta = np.linspace(-7.0, 7.0, 1001)
+    np.testing.assert_allclose(cyclic_wave(theta), 2.0 / np.pi * np.arcsin(np.sin(theta)),
+                               atol=1e-12)
+    assert cyclic_wave([0.0, np.pi / 2, np.pi, 3 * np.pi / 2]).tolist() == \
+        pytest.approx([0.0, 1.0, 0.0, -1.0])
+
+
+@pytest.mark.parametrize('plateau', [0.0, 0.3, 0.8])
+def test_trapezoid_fundamental_matches_the_closed_form(plateau):
+    n = 4096
+    wave = cyclic_wave(2 * np.pi * np.arange(n) / n, plateau)
+    amplitude, phase = _fundamental(wave, n, 1)
+    assert amplitude == pytest.approx(fundamental_factor(plateau), rel=1e-5)
+    assert phase == pytest.approx(0.0, abs=1e-9)
+    assert fundamental_factor(0.0) == pytest.approx(8 / math.pi ** 2)
+    # the plateau: the fraction p of the period at +-1
+    assert np.mean(np.abs(wave) == 1.0) == pytest.approx(plateau, abs=2e-3)
+
+
+def test_cyclic_oscillates_about_the_value_it_starts_from():
+    trajectory = parse_trajectory({'segments': [
+        {'kind': 'hold', 'duration_s': 1.0, 'commands': {'jaw_rotation': 1.0,
+                                                         'tongue_tip': -2.0}},
+        {'kind': 'cyclic', 'duration_s': 2.0,
+         'commands': {'jaw_rotation': {'frequency_hz': 2.0, 'amplitude_sd': 0.5}}}]})
+    values = trajectory.sample_array([1.0, 1.125, 1.375, 2.0, 3.0])
+    np.testing.assert_allclose(values[:, _column('jaw_rotation')], [1.0, 1.5, 0.5, 1.0, 1.0],
+                               atol=1e-12)
+    np.testing.assert_allclose(values[:, _column('tongue_tip')], -2.0)
+
+
+def test_ramps_reach_their_targets_linearly_and_holds_hold():
+    trajectory = parse_trajectory({'segments': [
+        {'kind': 'hold', 'duration_s': 0.5},
+        {'kind': 'ramp', 'duration_s': 1.0, 'commands': {'jaw_rotation': 2.0,
+                                                         'larynx_height': -1.0}},
+        {'kind': 'hold', 'duration_s': 0.5},
+        {'kind': 'ramp', 'duration_s': 2.0, 'commands': {'tongue_dorsum': 3.0}},
+    ]})
+    assert trajectory.duration_s == pytest.approx(4.0)
+    at = trajectory.sample_array([-1.0, 0.25, 0.5, 1.0, 1.5, 1.75, 2.0, 3.0, 4.0, 9.0])
+    jaw, larynx, dorsum = (at[:, _column(n)]
+                           for n in ('jaw_rotation', 'larynx_height', 'tongue_dorsum'))
+    np.testing.assert_allclose(jaw, [0, 0, 0, 1.0, 2.0, 2.0, 2.0, 1.0, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(larynx, [0, 0, 0, -0.5, -1.0, -1.0, -1.0, -0.5, 0, 0],
+                               atol=1e-12)
+    np.testing.assert_allclose(dorsum, [0, 0, 0, 0, 0, 0, 0, 1.5, 3.0, 3.0], atol=1e-12)
+    assert trajectory.sample(1.5) == pytest.approx(
+        {**dict.fromkeys(CHANNELS, 0.0), 'jaw_rotation': 2.0, 'larynx_height': -1.0})
+
+
+def test_hold_with_a_posture_steps_to_it_unnamed_commands_neutral():
+    trajectory = parse_trajectory({'segments': [
+        {'kind': 'hold', 'duration_s': 1.0, 'commands': {'tongue_tip': 1.0}},
+        {'kind': 'hold', 'duration_s': 1.0, 'commands': {'tongue_body': -1.0}}]})
+    at = trajectory.sample_array([0.0, 0.99, 1.0, 1.5])
+    np.testing.assert_allclose(at[:, _column('tongue_tip')], [1, 1, 0, 0])
+    np.testing.assert_allclose(at[:, _column('tongue_body')], [0, 0, -1, -1])
+
+
+@pytest.mark.parametrize('shape', ['linear', 'cosine', 'step'])
+def test_targets_transitions(shape):
+    targets = [{'name': 'a', 'duration_s': 1.0, 'commands': {'jaw_rotation': 2.0}},
+               {'name': 'i', 'duration_s': 2.0, 'commands': {'jaw_rotation': -1.0,
+                                                             'tongue_body': 2.0}}]
+    if shape != 'step':
+        targets[0]['transition_s'] = 0.5  # the second moves over its whole duration
+    trajectory = parse_trajectory({'segments': [{'kind': 'targets', 'transition': shape,
+                                                 'targets': targets}]})
+    assert trajectory.duration_s == pytest.approx(3.0)
+    times = np.array([0.0, 0.125, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0])
+    jaw = trajectory.sample_array(times)[:, _column('jaw_rotation')]
+    body = trajectory.sample_array(times)[:, _column('tongue_body')]
+    if shape == 'step':
+        np.testing.assert_allclose(jaw, [2, 2, 2, 2, 2, -1, -1, -1, -1])
+        np.testing.assert_allclose(body, [0, 0, 0, 0, 0, 2, 2, 2, 2])
+        return
+    u = np.array([0, 0.25, 0.5, 1, 1, 1])  # progress of the first transition at times[:6]
+    v = np.array([0, 0.25, 0.5, 1.0])      # progress of the second, at 1, 1.5, 2, 3 s
+    if shape == 'cosine':
+        u, v = (1 - np.cos(np.pi * u)) / 2, (1 - np.cos(np.pi * v)) / 2
+    np.testing.assert_allclose(jaw[:6], 2.0 * u, atol=1e-12)
+    np.testing.assert_allclose(jaw[5:], 2.0 - 3.0 * v, atol=1e-12)
+    np.testing.assert_allclose(body[5:], 2.0 * v, atol=1e-12)
+
+
+def test_cocontraction_constant_and_ramp_and_longest_schedule_sets_the_duration():
+    constant = parse_trajectory({'cocontraction': 0.25,
+                                 'segments': [{'kind': 'hold', 'duration_s': 2.0}]})
+    np.testing.assert_allclose(constant.sample_array([-1, 0, 1, 5])[:, -1], 0.25)
+    ramp = parse_trajectory({
+        'segments': [{'kind': 'ramp', 'duration_s': 1.0, 'commands': {'tongue_tip': 1.0}}],
+        'cocontraction': {'initial': 0.1, 'segments': [
+            {'kind': 'ramp', 'duration_s': 2.0, 'value': 0.5},
+            {'kind': 'hold', 'duration_s': 1.0},
+            {'kind': 'hold', 'duration_s': 1.0, 'value': 0.0}]}})
+    assert ramp.duration_s == pytest.approx(4.0)
+    at = ramp.sample_array([-1.0, 0.0, 1.0, 2.0, 2.5, 3.0, 4.0, 10.0])
+    np.testing.assert_allclose(at[:, -1], [0.1, 0.1, 0.3, 0.5, 0.5, 0.0, 0.0, 0.0],
+                               atol=1e-12)
+    np.testing.assert_allclose(at[:, _column('tongue_tip')], [0, 0, 1, 1, 1, 1, 1, 1])
+
+
+def test_sample_array_refuses_bad_times():
+    trajectory = load_trajectory('neutral')
+    assert trajectory.sample_array(np.zeros(0)).shape == (0, 7)
+    with pytest.raises(ValueError, match='shape'):
+        trajectory.sample_array(np.zeros((2, 2)))
+    with pytest.raises(ValueError, match='finite'):
+        trajectory.sample_array([0.0, math.nan])
+
+
+@pytest.mark.parametrize('path', SHIPPED, ids=lambda p: p.stem)
+def test_every_shipped_trajectory_loads(path):
+    trajectory = load_trajectory(path)
+    assert trajectory.duration_s > 0 and trajectory.description
+    values = trajectory.sample_array(np.linspace(0.0, trajectory.duration_s, 501))
+    assert np.all(np.abs(values[:, :6]) <= MAX_COMMAND_SD)
+    assert np.all((values[:, 6] >= 0) & (values[:, 6] <= 1))
+    assert load_trajectory(path.stem).duration_s == trajectory.duration_s  # by name
+
+
+def test_shipped_set_covers_the_paper_and_matches_its_generator():
+    generator = runpy.run_path(str(TRAJECTORY_DIR / 'make_sec2d.py'))
+    expected = generator['files']()
+    assert len(expected) == 36
+    for name, text in expected.items():
+        assert (TRAJECTORY_DIR / name).read_text() == text, f'{name}: rerun make_sec2d.py'
+    trajectory = load_trajectory('sec2d_tongue_dorsum_5hz_3sd')
+    times = np.arange(10000) * 5.0 / 10000 + 0.5  # the 5 s of signal, 25 whole periods
+    signal = trajectory.sample_array(times)[:, _column('tongue_dorsum')]
+    amplitude, phase = _fundamental(signal, 400, 25)
+    assert amplitude == pytest.approx(3.0 * 8 / math.pi ** 2, rel=1e-4)
+    assert phase == pytest.approx(0.0, abs=1e-6)
+    names = {p.stem for p in SHIPPED}
+    assert {'vowels', 'cocontraction_ramp', 'neutral'} <= names
+
+
+def test_demo_vowels_and_cocontraction_ramp():
+    vowels = load_trajectory('vowels')
+    assert vowels.duration_s == pytest.approx(10.0)
+    a, i = vowels.sample(1.5), vowels.sample(2.7)  # the /a/ and /i/ plateaus
+    assert a['jaw_rotation'] > 0 > i['jaw_rotation']   # /a/ open, /i/ closed
+    assert i['tongue_body'] > 0 > a['tongue_body']     # /i/ front, /a/ back
+    ramp = load_trajectory('cocontraction_ramp')
+    c = ramp.sample_array(np.linspace(0, ramp.duration_s, 1001))
+    assert not c[:, :6].any()
+    assert c[0, 6] == 0 and c[:, 6].max() == pytest.approx(1.0) and c[-1, 6] == 0
+
+
+# -- malformed files ------------------------------------------------------------------------
+
+CYCLIC = ("  - kind: cyclic\n    duration_s: 2.0\n    commands:\n"
+          "      jaw_rotation: {frequency_hz: 3.0, amplitude_sd: 2.0}\n")
+HOLD = "segments:\n  - kind: hold\n    duration_s: 1.0\n"
+
+
+@pytest.mark.parametrize('text, entry, problem', [
+    (HOLD + CYCLIC.replace('frequency_hz', 'frequncy_hz'),
+     'segments[1].commands.jaw_rotation.frequncy_hz', "unknown key (did you mean 'frequency_hz'"),
+    (HOLD + CYCLIC.replace('3.0', '-3.0'),
+     'segments[1].commands.jaw_rotation.frequency_hz', 'must be > 0, got -3'),
+    (HOLD + CYCLIC.replace('3.0', '.nan'),
+     'segments[1].commands.jaw_rotation.frequency_hz', 'must be finite'),
+    (HOLD + CYCLIC.replace('3.0', '"fast"'),
+     'segments[1].commands.jaw_rotation.frequency_hz', "must be a number, got str 'fast'"),
+    (HOLD + CYCLIC.replace('3.0', '3e0'),
+     'segments[1].commands.jaw_rotation.frequency_hz', 'write 1.0e+3'),
+    (HOLD + CYCLIC.replace('amplitude_sd: 2.0', 'amplitude_sd: 7.0'),
+     'segments[1].commands.jaw_rotation.amplitude_sd', 'must be <= 6'),
+    (HOLD.replace('hold\n', 'hold\n    commands: {jaw_rotation: 5.0}\n') + CYCLIC,
+     'segments[1].commands.jaw_rotation.amplitude_sd', 'reaches |jaw_rotation| = 7'),
+    (HOLD + CYCLIC.replace('jaw_rotation', 'jaw_rotaton'),
+     'segments[1].commands.jaw_rotaton', "unknown command (did you mean 'jaw_rotation'?)"),
+    (HOLD.replace('1.0', '-1.0'), 'segments[0].duration_s', 'must be > 0, got -1'),
+    (HOLD.replace('1.0', 'true'), 'segments[0].duration_s', 'must be a number, got bool'),
+    (HOLD.replace('hold', 'wobble'), 'segments[0].kind', "unknown kind 'wobble'"),
+    (HOLD.replace('    duration_s: 1.0\n', ''), 'segments[0].duration_s', 'missing'),
+    ("segments:\n  - kind: ramp\n    duration_s: 1.0\n    commands: {tongue_tip: -6.5}\n",
+     'segments[0].commands.tongue_tip', 'must be >= -6, got -6.5'),
+    (HOLD + "cocontraction: 1.5\n", 'cocontraction', 'must be <= 1, got 1.5'),
+    (HOLD + "cocontraction:\n  segments:\n    - {kind: ramp, duration_s: 1.0, value: -0.1}\n",
+     'cocontraction.segments[0].value', 'must be >= 0, got -0.1'),
+    (HOLD + "speed: 2\n", 'speed', 'unknown key'),
+    ("segments:\n  - kind: targets\n    transition: smooth\n    targets: []\n",
+     'segments[0].transition', "unknown transition 'smooth'"),
+    ("segments:\n  - kind: targets\n    targets:\n"
+     "      - {duration_s: 1.0, transition_s: 2.0, commands: {}}\n",
+     'segments[0].targets[0].transition_s', 'must be <= 1, got 2'),
+    ("segments:\n  - kind: targets\n    transition: step\n    targets:\n"
+     "      - {duration_s: 1.0, transition_s: 0.5, commands: {}}\n",
+     'segments[0].targets[0].transition_s', "does not apply to transition 'step'"),
+    ("segments: {kind: hold}\n", 'segments', 'must be a list'),
+])
+def test_malformed_files_are_refused_naming_file_entry_and_problem(tmp_path, text, entry,
+                                                                   problem):
+    path = tmp_path / 'bad.yaml'
+    path.write_text(text)
+    with pytest.raises(TrajectoryError) as info:
+        load_trajectory(path)
+    err = info.value
+    assert isinstance(err, ConfigError)
+    assert (err.path, err.entry) == (str(path), entry)
+    assert problem in err.problem
+    assert str(err).startswith(f'{path}: {entry}: ')
+
+
+@pytest.mark.parametrize('text, problem', [
+    ('', 'empty file'),
+    ('segments: [\n', 'not valid YAML at line'),
+    (HOLD + '    duration_s: 2.0\n', "duplicate key 'duration_s'"),
+    ('segments: []\n', 'the trajectory is empty'),
+])
+def test_malformed_files_as_a_whole(tmp_path, text, problem):
+    path = tmp_path / 'bad.yaml'
+    path.write_text(text)
+    with pytest.raises(TrajectoryError, match=str(path)) as info:
+        load_trajectory(path)
+    assert problem in str(info.value)
+
+
+def test_missing_files_and_unknown_names(tmp_path):
+    with pytest.raises(TrajectoryError, match='cannot read'):
+        load_trajectory(tmp_path / 'absent.yaml')
+    with pytest.raises(TrajectoryError, match="did you mean vowels"):
+        load_trajectory('vowel')
+    assert set(COMMANDS) < set(CHANNELS)

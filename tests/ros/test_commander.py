@@ -1,0 +1,245 @@
+"""The commander node: rate, stamps, simulation time, runtime trajectory changes, restart.
+
+Most tests play a slow ramp (jaw_rotation = 0.5 SD/s x t), so every message tells its own
+trajectory time and ``stamp - t`` is the trajectory's origin on the node clock.
+"""
+
+import signal
+import statistics
+import time
+from pathlib import Path
+
+import pytest
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from ros_helpers import Collector, wait_for, wait_for_subscribers
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+from vocaltract.trajectory import load_trajectory
+from vocaltract_msgs.msg import Commands
+from vocaltract_ros.commander import Commander, CommanderError
+
+CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'commander.yaml'
+SLOPE = 0.5  # jaw_rotation per second of trajectory time in RAMP [SD/s]
+RAMP = """\
+segments:
+  - kind: ramp
+    duration_s: 10.0
+    commands: {jaw_rotation: 5.0}
+"""
+SHORT = """\
+cocontraction: 0.1
+segments:
+  - kind: ramp
+    duration_s: 0.2
+    commands: {jaw_rotation: 2.0}
+"""
+TIP = """\
+cocontraction: 0.5
+segments:
+  - kind: hold
+    duration_s: 1.0
+    commands: {tongue_tip: 1.5}
+"""
+BAD = """\
+segments:
+  - kind: hold
+    duration_s: -1.0
+"""
+
+
+def _file(tmp_path, name, text):
+    path = tmp_path / f'{name}.yaml'
+    path.write_text(text)
+    return str(path)
+
+
+def _stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _stamp(msg):
+    return _stamp_ns(msg) * 1e-9
+
+
+def _origin(msg):
+    """Origin of RAMP on the node clock [s] from one message."""
+    return _stamp(msg) - msg.jaw_rotation / SLOPE
+
+
+def _commander(make_node, namespace, trajectory, **parameters):
+    overrides = [Parameter('trajectory', value=trajectory)]
+    overrides += [Parameter(name, value=value) for name, value in parameters.items()]
+    return make_node(Commander, namespace=namespace, parameter_overrides=overrides)
+
+
+def _call(node, srv_type, name, request):
+    client = node.create_client(srv_type, name)
+    assert client.wait_for_service(timeout_sec=10), f'no service {name}'
+    future = client.call_async(request)
+    wait_for(future.done, what=f'the answer of {name}')
+    return future.result()
+
+
+def _messages_after(collector, count, since):
+    """The first ``count`` messages received after the first ``since`` ones."""
+    return collector.wait(since + count)[since:]
+
+
+def test_publishes_at_the_rate_stamped_with_the_node_clock(make_node, namespace, tmp_path):
+    probe = make_node(namespace=namespace)
+    commands = Collector(probe, Commands, 'commands')
+    before = time.time()
+    commander = _commander(make_node, namespace, _file(tmp_path, 'ramp', RAMP),
+                           rate_hz=50.0)
+    messages = commands.wait(40)
+    stamps = [_stamp(m) for m in messages]
+    assert before <= stamps[0] and stamps[-1] <= time.time()  # system (wall) time
+    intervals = [b - a for a, b in zip(stamps, stamps[1:])]
+    assert min(intervals) > 0
+    # 20 ms; the tolerance allows for late ticks on a loaded 2-core machine
+    assert statistics.median(intervals) == pytest.approx(0.02, abs=0.005)
+    # every message is the trajectory at its own stamp: one origin for all
+    origins = [_origin(m) for m in messages]
+    assert max(origins) - min(origins) < 1e-6
+    assert before <= origins[0] <= stamps[0]
+    for m in messages:
+        assert (m.jaw_protrusion, m.larynx_height, m.tongue_dorsum, m.tongue_tip,
+                m.tongue_body, m.cocontraction) == (0.0,) * 6
+    assert commander.trajectory.name == 'ramp'
+
+
+def test_stamps_and_trajectory_time_follow_sim_time(make_node, namespace, tmp_path):
+    probe = make_node(namespace=namespace)
+    commands = Collector(probe, Commands, 'commands')
+    clock = probe.create_publisher(Clock, '/clock', 10)
+    _commander(make_node, namespace, _file(tmp_path, 'ramp', RAMP), use_sim_time=True)
+    wait_for_subscribers([clock])
+    time.sleep(0.1)
+    assert not commands.messages  # no /clock yet: sim time stands still at 0
+
+    start_ns, step_ns = 1_000_000_000_000, 5_000_000  # sim time 1000 s, 5 ms per /clock
+    published = []
+    for k in range(240):  # 1.2 s of sim time at 2.5 x real time
+        now_ns = start_ns + k * step_ns
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(now_ns, 1_000_000_000)
+        clock.publish(msg)
+        published.append(now_ns)
+        time.sleep(0.002)
+    messages = commands.wait(20)
+    stamps = [_stamp_ns(m) for m in messages]
+    assert set(stamps) <= set(published)  # the sim times of /clock, nothing else
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    assert statistics.median(b - a for a, b in zip(stamps, stamps[1:])) == \
+        pytest.approx(10_000_000, abs=step_ns)  # a tick per 10 ms of sim time (2 /clock)
+    origins = [_origin(m) for m in messages]
+    assert max(origins) - min(origins) < 1e-6
+    assert start_ns * 1e-9 - 1e-6 <= origins[0] <= stamps[0] * 1e-9 + 1e-6  # t = 0: a tick
+
+
+def test_setting_the_trajectory_parameter_loads_the_new_file(make_node, namespace, tmp_path):
+    probe = make_node(namespace=namespace)
+    commands = Collector(probe, Commands, 'commands')
+    commander = _commander(make_node, namespace, _file(tmp_path, 'ramp', RAMP))
+    commands.wait(3)
+    result, = commander.set_parameters([Parameter('trajectory',
+                                                  value=_file(tmp_path, 'tip', TIP))])
+    assert result.successful, result.reason
+    assert commander.trajectory.name == 'tip'
+    wait_for(lambda: commands.messages[-1].tongue_tip == 1.5, what='the new trajectory')
+    latest = commands.messages[-1]
+    assert (latest.jaw_rotation, latest.tongue_tip, latest.cocontraction) == (0.0, 1.5, 0.5)
+    # a name in config/trajectories, through the ROS parameter service
+    response = _call(probe, SetParameters, f'{namespace}/commander/set_parameters',
+                     SetParameters.Request(parameters=[
+                         Parameter('trajectory', value='cocontraction_ramp').to_parameter_msg()
+                     ]))
+    assert response.results[0].successful, response.results[0].reason
+    assert commander.trajectory.name == 'cocontraction_ramp'
+
+
+def test_a_bad_file_is_refused_with_the_reason_and_the_old_one_keeps_playing(
+        make_node, namespace, tmp_path):
+    probe = make_node(namespace=namespace)
+    commands = Collector(probe, Commands, 'commands')
+    ramp = _file(tmp_path, 'ramp', RAMP)
+    commander = _commander(make_node, namespace, ramp)
+    origin = _origin(commands.wait(3)[-1])
+    bad = _file(tmp_path, 'bad', BAD)
+    response = _call(probe, SetParameters, f'{namespace}/commander/set_parameters',
+                     SetParameters.Request(parameters=[
+                         Parameter('trajectory', value=bad).to_parameter_msg()]))
+    result = response.results[0]
+    assert not result.successful
+    assert result.reason == f'{bad}: segments[0].duration_s: must be > 0, got -1'
+    result, = commander.set_parameters([Parameter('trajectory', value='no_such_name')])
+    assert not result.successful and 'no trajectory named' in result.reason
+    assert commander.get_parameter('trajectory').value == ramp
+    assert commander.trajectory.name == 'ramp'
+    later = _messages_after(commands, 10, len(commands.messages))
+    assert all(abs(_origin(m) - origin) < 1e-6 for m in later)  # uninterrupted
+
+
+def test_a_bad_initial_trajectory_refuses_to_start(make_node, namespace, tmp_path):
+    bad = _file(tmp_path, 'bad', BAD)
+    with pytest.raises(CommanderError, match='segments\\[0\\].duration_s: must be > 0'):
+        _commander(make_node, namespace, bad)
+
+
+def test_restart_service_starts_over_from_t_0(make_node, namespace, tmp_path):
+    probe = make_node(namespace=namespace)
+    commands = Collector(probe, Commands, 'commands')
+    _commander(make_node, namespace, _file(tmp_path, 'ramp', RAMP))
+    first_origin = _origin(commands.wait(20)[-1])
+    seen = len(commands.messages)
+    response = _call(probe, Trigger, f'{namespace}/commander/restart', Trigger.Request())
+    assert response.success and 'ramp' in response.message
+    wait_for(lambda: len(commands.messages) > seen + 5, what='messages after the restart')
+    after = commands.messages[seen:]
+    restart = next(m for m in after if m.jaw_rotation == 0.0)  # t = 0 again
+    assert _origin(restart) == pytest.approx(_stamp(restart), abs=1e-9)
+    assert _origin(restart) > first_origin + 0.1
+    assert all(abs(_origin(m) - _origin(restart)) < 1e-6 for m in after[after.index(restart):])
+
+
+def test_end_holds_the_final_values_loop_restarts_and_override(make_node, namespace,
+                                                               tmp_path):
+    probe = make_node(namespace=namespace)
+    commands = Collector(probe, Commands, 'commands')
+    commander = _commander(make_node, namespace, _file(tmp_path, 'short', SHORT))
+    wait_for(lambda: len(commands.messages) > 10 and
+             all(m.jaw_rotation == 2.0 for m in commands.messages[-5:]),
+             what='the final values held after the end')
+    assert all(m.cocontraction == 0.1 for m in commands.messages)
+    commander.set_parameters([Parameter('loop', value=True),
+                              Parameter('cocontraction_override', value=0.25)])
+    seen = len(commands.messages)
+    wait_for(lambda: len(commands.messages) > seen + 40, what='looping messages')
+    looped = commands.messages[seen + 2:]
+    assert any(m.jaw_rotation < 1.0 for m in looped)  # started over
+    assert all(m.cocontraction == 0.25 for m in looped)
+    result, = commander.set_parameters([Parameter('cocontraction_override', value=-0.5)])
+    assert not result.successful and 'cocontraction_override' in result.reason
+    result, = commander.set_parameters([Parameter('rate_hz', value=10.0)])
+    assert not result.successful  # read-only
+
+
+def test_commander_executable_plays_and_exits_cleanly(executable, make_node, namespace,
+                                                      processes, tmp_path):
+    probe = make_node(namespace=namespace)
+    commands = Collector(probe, Commands, 'commands')
+    process = processes([executable('commander'), '--ros-args', '--params-file', str(CONFIG),
+                         '-r', f'__ns:={namespace}', '-p', 'rate_hz:=50.0'])
+    messages = commands.wait(5, timeout=30)
+    vowels = load_trajectory('vowels')
+    first = vowels.sample(0.0)
+    assert messages[0].jaw_rotation == pytest.approx(first['jaw_rotation'])
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=30) == 0
+
+    bad = processes([executable('commander'), '--ros-args', '-r', f'__ns:={namespace}',
+                     '-p', f'trajectory:={_file(tmp_path, "bad", BAD)}'])
+    _, stderr = bad.communicate(timeout=30)
+    assert bad.returncode == 1
+    assert 'segments[0].duration_s: must be > 0' in stderr
