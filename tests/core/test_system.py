@@ -175,3 +175,47 @@ def test_tongue_thrown_upwards_stops_at_the_palate(model):
             assert abs(fc[i, 0] * direction[1] - fc[i, 1] * direction[0]) < 1e-9
     assert touched
     assert deepest < bound
+
+
+def test_fibre_jacobian_and_rates_match_finite_differences(model):
+    """J_l = dl/dQ and ldot = J_l Qdot, against central differences of the lengths."""
+    k = model.kernel
+    rng = np.random.default_rng(5)
+    for q in poses(model, count=2):
+        jl = system.fibre_jacobian(k, q)
+        h = 1e-7
+        fd = np.empty_like(jl)
+        for i in range(model.ndof):
+            e = np.zeros(model.ndof)
+            e[i] = h
+            lp, _ = system.fibre_kinematics(k, q + e, np.zeros_like(q))
+            lm, _ = system.fibre_kinematics(k, q - e, np.zeros_like(q))
+            fd[:, i] = (lp - lm) / (2 * h)
+        assert np.allclose(jl, fd, atol=1e-6)
+        qd = rng.normal(size=model.ndof)
+        _, rate = system.fibre_kinematics(k, q, qd)
+        assert np.allclose(rate, jl @ qd, atol=1e-12)
+
+
+def test_muscle_model_shapes():
+    """Eq. (2) saturates at f_max; fv ~ 1 isometric, < 1 shortening, > 1 lengthening,
+    and the slow curve falls faster with shortening speed than the fast one."""
+    from vocaltract import muscles
+
+    rho, c, f_max = np.array([10.0]), 112.0, np.array([50.0])
+    assert muscles.active_force(np.array([0.0]), rho, c, f_max)[0] == 0.0
+    assert muscles.active_force(np.array([0.005]), rho, c, f_max)[0] == pytest.approx(
+        10.0 * (np.exp(0.56) - 1.0))
+    assert muscles.active_force(np.array([1.0]), rho, c, f_max)[0] == 50.0
+    params = Model.from_config().params["muscle"]["force_velocity"]
+    fv = {name: np.array([[p[k] for k in ("f1", "f2", "f3", "f4", "f5")]])
+          for name, p in params.items()}
+    one = np.ones(1)
+    for name in fv:
+        assert muscles.force_velocity(0.0 * one, one, fv[name])[0] == pytest.approx(1.0,
+                                                                                    abs=0.01)
+        assert muscles.force_velocity(-0.5 * one, one, fv[name])[0] < 0.9
+        assert muscles.force_velocity(0.5 * one, one, fv[name])[0] > 1.05
+        assert muscles.force_velocity(-100.0 * one, one, fv[name])[0] >= 0.0
+    assert (muscles.force_velocity(-1.0 * one, one, fv["slow"])[0]
+            < muscles.force_velocity(-1.0 * one, one, fv["fast"])[0])

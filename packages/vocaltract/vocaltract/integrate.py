@@ -101,6 +101,20 @@ def newton_matrix_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_kn
 
 
 @njit(cache=True)
+def newton_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, typical):
+    """Inverse Newton matrix at ``u``: analytic (:func:`system.newton_matrix`) when the
+    unknown is ``V`` alone, finite differences for the delay-free variant."""
+    if use_delay:
+        n = kern.ndof
+        s = system.newton_matrix(kern, h[:n] + gamma * u, u, f_known[:kern.n_fibres], gamma)
+        if not np.all(np.isfinite(s)):
+            return np.full(s.shape, np.nan)
+        return np.linalg.inv(s)
+    return newton_matrix_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known,
+                                 typical)
+
+
+@njit(cache=True)
 def broyden_update(jinv, du, dres):
     """"Good" Broyden rank-one update of the inverse Newton matrix, in place.
 
@@ -154,8 +168,8 @@ def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, jinv, t
         last = 1e300
         for it in range(max_iter * (attempt + 1)):
             if attempt == 2 and it > 0:
-                jinv[:, :] = newton_matrix_inverse(kern, u, h, gamma, lam, l_del, ld_del,
-                                                   use_delay, f_known, typical)
+                jinv[:, :] = newton_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay,
+                                            f_known, typical)
                 counters[1] += 1
             res = residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known)
             counters[0] += 1
@@ -167,7 +181,10 @@ def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, jinv, t
             if not np.isfinite(err) or (attempt < 2 and err > _MIN_CONTRACTION * last):
                 break
             u += du
-            if err <= 1.0:
+            # Hairer & Wanner's stopping rule: with the observed contraction rate theta the
+            # remaining error is about theta / (1 - theta) times the last update.
+            theta = err / last                   # defined from the second iteration on
+            if err <= 1.0 or (it > 0 and theta < 1.0 and theta / (1.0 - theta) * err <= 1.0):
                 converged = True
                 break
             last = err
@@ -177,8 +194,8 @@ def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, jinv, t
         counters[3] += 1
         if attempt == 0 or not np.all(np.isfinite(u)):
             u = pred.copy()
-        jinv[:, :] = newton_matrix_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay,
-                                           f_known, typical)
+        jinv[:, :] = newton_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay,
+                                    f_known, typical)
         counters[1] += 1
     y = np.empty_like(y_n)
     y[:n] = h[:n] + gamma * u[:n]

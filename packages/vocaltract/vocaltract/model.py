@@ -10,15 +10,14 @@
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import yaml
 from scipy import optimize
 
-from . import bones, fem, integrate, muscles, system
+from . import fem, integrate, muscles, system
 from .errors import ConfigError, DivergenceError
 
 #: Repository root (packages/vocaltract/vocaltract/model.py -> root).
@@ -276,7 +275,7 @@ class Model:
         k = self.kernel
         n = k.ndof
         gamma = self.dt if state.order == 1 else 2.0 * self.dt / 3.0
-        self._jinv[:, :] = integrate.newton_matrix_inverse(
+        self._jinv[:, :] = integrate.newton_inverse(
             k, state.y[n:n + self.tol.size], state.y, gamma, lam, state.hist_l[0],
             state.hist_ld[0], self.delay_steps > 0, state.y[2 * n:], self.typical)
         self._jinv_valid = True
@@ -357,10 +356,7 @@ class Model:
         """MN (jaw incisor tip), TT, TB, TD (upper-surface nodes) positions (2,) m."""
         k = self.kernel
         x = self.node_positions_q(q)
-        mn, _, _, _, _, _ = bones.points_state(
-            k, np.array([bones.JAW]), np.zeros(1, np.int64),
-            (np.asarray(self.geometry.jaw_mn) - k.c0).reshape(1, 2), q, np.zeros_like(q))
-        out = {"MN": mn[0]}
+        out = {"MN": system.jaw_point(k, q, np.asarray(self.geometry.jaw_mn, float) - k.c0)}
         for name, node in self.geometry.landmark_nodes.items():
             out[name] = x[node].copy()
         return out
@@ -397,14 +393,3 @@ class Model:
         tension = muscles.fibre_tension(force_state, length, rate, k.l_rest, k.fv, k.k_p)
         return {"lambda": lambdas.copy(), "length": length, "rate": rate, "activation": act,
                 "force": tension}
-
-    def with_time(self, state: State, t: float) -> State:
-        """The same state relabelled at time ``t`` (s)."""
-        return replace(state, t=t)
-
-
-def timed(fn, *args, **kwargs):
-    """Run ``fn`` and return ``(result, seconds)``."""
-    start = time.perf_counter()
-    out = fn(*args, **kwargs)
-    return out, time.perf_counter() - start

@@ -120,3 +120,26 @@ def plot_geometry(geometry: Geometry, path: str | Path) -> Path:
     fig.savefig(out, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return out
+
+
+def plot_landmarks(t: np.ndarray, landmarks: dict[str, np.ndarray], path: str | Path) -> Path:
+    """X and Y (cm) of the landmarks MN, TT, TB, TD against time (s), one row per landmark.
+
+    ``landmarks`` maps a name to its (T, 2) trajectory in metres (model frame).
+    """
+    path = Path(path)
+    names = [n for n in ("MN", "TT", "TB", "TD") if n in landmarks]
+    fig, axes = plt.subplots(len(names), 2, figsize=(9, 1.9 * len(names)), sharex=True,
+                             squeeze=False)
+    for row, name in enumerate(names):
+        for col, axis in enumerate("XY"):
+            ax = axes[row, col]
+            ax.plot(t, 1e2 * landmarks[name][:, col], lw=1.2)
+            ax.set_ylabel(f"{name} {axis} [cm]")
+            ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -46,7 +46,7 @@ Kernel = namedtuple("Kernel", [
     # muscle parameters per fibre
     "rho", "f_max", "k_p", "l_rest", "fv", "c", "mu", "tau",
     # palate segments
-    "seg_a", "seg_b", "seg_n", "k_contact", "contact_width", "contact_cutoff",
+    "seg_a", "seg_b", "seg_n", "k_contact", "contact_width", "contact_cutoff", "contact_nodes",
 ])
 
 
@@ -135,8 +135,19 @@ def build_kernel(geometry, params, fe) -> Kernel:
         seg_a=wall[:-1].copy(), seg_b=wall[1:].copy(), seg_n=seg_n,
         k_contact=float(params["contact"]["stiffness_n_per_m"]),
         contact_width=float(params["contact"]["rounding_m"]),
+        contact_nodes=boundary_nodes(geometry.rows, geometry.cols),
         contact_cutoff=float(params["contact"]["cutoff_m"]),
     )
+
+
+def boundary_nodes(rows: int, cols: int) -> np.ndarray:
+    """Indices of the mesh's boundary nodes (row-major), the only ones that can touch the
+    wall first: an interior node cannot cross the wall before the boundary around it."""
+    grid = np.arange(rows * cols).reshape(rows, cols)
+    edge = np.zeros((rows, cols), bool)
+    edge[[0, -1], :] = True
+    edge[:, [0, -1]] = True
+    return grid[edge].astype(np.int64)
 
 
 def extended_wall(wall: np.ndarray, normals: np.ndarray, length: float):
@@ -258,6 +269,14 @@ def jaw_com(kern, q, qd):
 
 
 @njit(cache=True)
+def jaw_point(kern, q, offset):
+    """Position (2,) m of the jaw point whose rest offset from the rest condyle is ``offset``."""
+    p, _, _, _, _, _ = bones.points_state(kern, np.array([JAW]), np.zeros(1, np.int64),
+                                          offset.reshape(1, 2), q, np.zeros(kern.ndof))
+    return p[0].copy()
+
+
+@njit(cache=True)
 def dynamics(kern, q, qd, force_state, accel, with_muscles, with_contact):
     """Everything of eq. (A7) at ``(Q, Qdot)`` in one pass.
 
@@ -280,8 +299,10 @@ def dynamics(kern, q, qd, force_state, accel, with_muscles, with_contact):
     fn = fn.reshape(n_nodes, 2)
     fc = np.zeros((n_nodes, 2))
     if with_contact:
-        contact.contact_forces(x, kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
-                               kern.contact_width, kern.contact_cutoff, fc)
+        fb = np.zeros((kern.contact_nodes.size, 2))
+        contact.contact_forces(x[kern.contact_nodes], kern.seg_a, kern.seg_b, kern.seg_n,
+                               kern.k_contact, kern.contact_width, kern.contact_cutoff, fb)
+        fc[kern.contact_nodes] = fb
     # M_t (J accel) for the inertia product
     xa = np.empty(2 * n_nodes)
     for i in range(n_nodes):
@@ -392,9 +413,9 @@ def energy(kern, q, qd):
     pg, _, _, _ = jaw_com(kern, q, qd)
     grav += kern.gravity * (kern.m_jaw * pg[1] + kern.m_hyoid * q[kern.ih + 1]
                             + kern.m_larynx * q[kern.il])
-    fc = np.zeros((kern.n_nodes, 2))
-    cont = contact.contact_forces(x, kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
-                                  kern.contact_width, kern.contact_cutoff, fc)
+    fb = np.zeros((kern.contact_nodes.size, 2))
+    cont = contact.contact_forces(x[kern.contact_nodes], kern.seg_a, kern.seg_b, kern.seg_n,
+                                  kern.k_contact, kern.contact_width, kern.contact_cutoff, fb)
     return kinetic + elastic + grav + cont
 
 
@@ -419,3 +440,105 @@ def rhs(kern, y, lam, l_del, ld_del, use_delay):
     out[2 * n:2 * n + m] = fd
     out[2 * n + m:] = muscles.force_filter_rhs(f, fd, drive, kern.tau)
     return out
+
+
+@njit(cache=True)
+def _scatter_rank(s, jac_rows, dofs, nd, weight):
+    """``s += weight * J^T J`` for a (r, nd) block of Jacobian rows on DOF ``dofs``."""
+    for a in range(nd):
+        for b in range(nd):
+            acc = 0.0
+            for r in range(jac_rows.shape[0]):
+                acc += jac_rows[r, a] * jac_rows[r, b]
+            s[dofs[a], dofs[b]] += weight * acc
+
+
+@njit(cache=True)
+def newton_matrix(kern, q, qd, force_state, gamma):
+    """Approximate Jacobian ``dR/dV`` of the BDF residual: ``M + gamma D + gamma^2 K``.
+
+    ``D`` and ``K`` are the damping and stiffness of the generalised forces: tongue FE
+    (``J^T (beta K_t) J``, ``J^T K_t J``), fibre tensions (``J_l^T (df/dldot) J_l``,
+    ``J_l^T (df/dl) J_l`` and the geometric stiffness ``f (I - u u^T) / L`` of every segment)
+    and palate contact (``phi'(delta) n n^T``). Terms of second order in the bones'
+    rotations and the derivative of ``M(Q)`` are left out: Newton's iteration converges
+    with this matrix (and rank-one updates of it), it only needs to be close.
+    """
+    n, m = kern.ndof, kern.n_fibres
+    x, v, _, jac, dofs, nd = bones.points_state(kern, kern.node_body * 0, kern.node_pts,
+                                                kern.node_r, q, qd)
+    n2 = 2 * kern.n_nodes
+    jfull = np.zeros((n2, n))
+    for i in range(kern.n_nodes):
+        for k in range(nd[i]):
+            jfull[2 * i, dofs[i, k]] = jac[i, 0, k]
+            jfull[2 * i + 1, dofs[i, k]] = jac[i, 1, k]
+    tongue = kern.mass + (gamma * kern.beta + gamma * gamma) * kern.stiffness
+    s = jfull.T @ (tongue @ jfull)
+    # bones' own inertia
+    j = kern.ij
+    _, _, _, jg = jaw_com(kern, q, qd)
+    for a in range(2):
+        for b in range(2):
+            s[j + a, j + b] += kern.m_jaw * (jg[0, a] * jg[0, b] + jg[1, a] * jg[1, b])
+    s[j + 1, j + 1] += kern.i_jaw_com
+    h = kern.ih
+    s[h, h] += kern.m_hyoid
+    s[h + 1, h + 1] += kern.m_hyoid
+    s[h + 2, h + 2] += kern.i_hyoid
+    s[kern.il, kern.il] += kern.m_larynx
+    # palate contact
+    g2 = gamma * gamma
+    row = np.zeros((1, 3))
+    for i in kern.contact_nodes:
+        c, sd, inside = contact.closest_point(x[i], kern.seg_a, kern.seg_b, kern.seg_n)
+        if inside and sd < 0.0 and sd > -kern.contact_cutoff:
+            delta = -sd
+            slope = kern.k_contact * min(delta / kern.contact_width, 1.0)
+            gx, gy = (x[i, 0] - c[0]) / sd, (x[i, 1] - c[1]) / sd
+            for k in range(nd[i]):
+                row[0, k] = gx * jac[i, 0, k] + gy * jac[i, 1, k]
+            _scatter_rank(s, row, dofs[i], nd[i], g2 * slope)
+    # fibres
+    pp, pv, _, pj, pd, pn = fibre_points(kern, q, qd)
+    length, rate = segment_sums(kern, pp, pv)
+    vel = rate / kern.l_rest
+    fv = kern.fv
+    arg = fv[:, 0] + fv[:, 1] * np.arctan(fv[:, 2] + fv[:, 3] * vel) + fv[:, 4] * vel
+    z = arg / muscles.FV_ROUNDING
+    sigm = 1.0 / (1.0 + np.exp(-z))
+    dfv = sigm * (fv[:, 1] * fv[:, 3] / (1.0 + (fv[:, 2] + fv[:, 3] * vel) ** 2) + fv[:, 4])
+    force = np.maximum(force_state, 0.0)
+    tension = muscles.fibre_tension(force_state, length, rate, kern.l_rest, kern.fv, kern.k_p)
+    jls = np.zeros((m, n))
+    weights = np.zeros(m)
+    local = np.zeros((2, 6))
+    ldofs = np.zeros(6, np.int64)
+    for i in range(m):
+        jl = jls[i]
+        for k in range(kern.fib_ptr[i], kern.fib_ptr[i + 1] - 1):
+            dx, dy = pp[k + 1, 0] - pp[k, 0], pp[k + 1, 1] - pp[k, 1]
+            seg = np.sqrt(dx * dx + dy * dy)
+            ux, uy = dx / seg, dy / seg
+            add_jt(jl, pj[k + 1], pd[k + 1], pn[k + 1], ux, uy)
+            add_jt(jl, pj[k], pd[k], pn[k], -ux, -uy)
+            # geometric stiffness f (I - u u^T) / L on the relative displacement
+            if tension[i] > 0.0:
+                cnt = 0
+                for side in range(2):
+                    kk = k + side
+                    sign = 1.0 if side == 1 else -1.0
+                    for a in range(pn[kk]):
+                        local[0, cnt] = sign * pj[kk, 0, a]
+                        local[1, cnt] = sign * pj[kk, 1, a]
+                        ldofs[cnt] = pd[kk, a]
+                        cnt += 1
+                # project on the segment's normal: (I - u u^T) = w w^T with w = (-uy, ux)
+                wrow = np.zeros((1, 6))
+                for a in range(cnt):
+                    wrow[0, a] = -uy * local[0, a] + ux * local[1, a]
+                _scatter_rank(s, wrow[:, :cnt], ldofs, cnt, g2 * tension[i] / seg)
+        dl = kern.k_p[i] if length[i] > kern.l_rest[i] else 0.0
+        weights[i] = gamma * force[i] * dfv[i] / kern.l_rest[i] + g2 * dl
+    s += jls.T @ (weights.reshape(-1, 1) * jls)
+    return s
