@@ -23,6 +23,7 @@ setup(
             f'recorder = {PACKAGE}.recorder:main',
             f'bench_recorder = {PACKAGE}.bench_recorder:main',
             f'commander = {PACKAGE}.commander:main',
+            f'simulator = {PACKAGE}.simulator:main',
         ],
     },
 )

@@ -1,4 +1,4 @@
-"""Fixed-step stiff integration: BDF2 (Gear) with a modified Newton iteration.
+"""Fixed-step stiff integration: BDF2 (Gear) with a quasi-Newton iteration.
 
 Why BDF2: the paper integrated (A7) with Gear's method for stiff systems (Appendix). The
 system is stiff (tongue FE modes near 1000 rad/s with nu = 0.49, penalty contact, the
@@ -23,8 +23,13 @@ rates of step ``n + 1 - D`` from a ring buffer, exactly on the grid, so the musc
 closed form first, and Newton's unknown is ``V`` alone. With ``D = 0`` (the delay-free
 variant used for the reference comparison) the drive uses the current lengths and Newton
 solves for ``u = [V, F, F']``.
-The Newton matrix is a finite-difference Jacobian of the residual, inverted and kept until
-the iteration fails to contract, then rebuilt at the current point.
+
+Newton matrix: with the delay, the analytic ``M + gamma D + gamma^2 K``
+(:func:`system.newton_matrix`); delay-free, a finite-difference Jacobian. Its inverse is
+kept across steps and refined by Broyden rank-one updates; when the iteration stops
+contracting it is rebuilt at the predictor, and as a last resort a full Newton iteration
+rebuilds it at every iterate. Iteration stops by Hairer & Wanner's rule on the estimated
+remaining error.
 """
 
 from __future__ import annotations

@@ -19,10 +19,8 @@ from scipy import optimize
 
 from . import fem, integrate, muscles, system
 from .errors import ConfigError, DivergenceError
+from .geometry import DEFAULT_MODEL_PATH, load_geometry
 
-#: Repository root (packages/vocaltract/vocaltract/model.py -> root).
-REPO_ROOT = Path(__file__).resolve().parents[3]
-DEFAULT_CONFIG = REPO_ROOT / "config" / "model.yaml"
 #: Names of the bony degrees of freedom, in Q order after the free tongue nodes.
 BONE_DOFS = ("jaw_x0", "jaw_rotation", "hyoid_x", "hyoid_y", "hyoid_angle", "larynx_height")
 _ANGLE_DOFS = ("jaw_rotation", "hyoid_angle")
@@ -34,7 +32,7 @@ _TYPICAL_FORCE = 1.0              # N
 
 def load_parameters(path: Path | str | None = None) -> dict:
     """Parse ``config/model.yaml`` (or ``path``)."""
-    path = Path(path) if path is not None else DEFAULT_CONFIG
+    path = Path(path) if path is not None else DEFAULT_MODEL_PATH
     try:
         return yaml.safe_load(path.read_text())
     except OSError as exc:
@@ -157,15 +155,14 @@ class Model:
         overrides : dict, optional
             Nested dict merged into the parameters, e.g. ``{"tongue": {"rayleigh_beta_s": 0}}``.
         """
-        from .geometry import load_geometry
-
         params = load_parameters(config)
         for section, values in (overrides or {}).items():
             if isinstance(values, dict):
                 params[section] = {**params[section], **values}
             else:
                 params[section] = values
-        return cls(load_geometry(rows, cols, geometry_path), params, reflex_delay)
+        geometry = load_geometry(rows, cols, geometry_path, model_path=config)
+        return cls(geometry, params, reflex_delay)
 
     # ------------------------------------------------------------------ sizes and names
     @property

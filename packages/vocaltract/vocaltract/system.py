@@ -360,23 +360,27 @@ def mass_matrix(kern, q):
     """``M(Q)`` (ndof, ndof) of eq. (A5): ``J^T M_t J`` plus the bones' inertia."""
     n = kern.ndof
     _, _, _, jac, dofs, nd = bones.points_state(kern, kern.node_body * 0, kern.node_pts,
-                                          kern.node_r, q, np.zeros(n))
-    jfull = np.zeros((2 * kern.n_nodes, n))
-    for i in range(kern.n_nodes):
-        for k in range(nd[i]):
-            jfull[2 * i, dofs[i, k]] = jac[i, 0, k]
-            jfull[2 * i + 1, dofs[i, k]] = jac[i, 1, k]
-    m = jfull.T @ (kern.mass @ jfull)
+                                                kern.node_r, q, np.zeros(n))
+    m = project_nodes(kern.mass, jac, dofs, nd, n)
+    add_bone_inertia(kern, q, m)
+    return m
+
+
+@njit(cache=True)
+def add_bone_inertia(kern, q, m):
+    """Add the bones' own inertia to ``m`` (ndof, ndof): the jaw's (A1) as its centre of
+    mass ``m_j J_G^T J_G`` plus ``I_G``, the hyoid's (A2) and the larynx mass."""
     j = kern.ij
-    _, _, _, jg = jaw_com(kern, q, np.zeros(n))
-    m[j:j + 2, j:j + 2] += kern.m_jaw * (np.ascontiguousarray(jg.T) @ np.ascontiguousarray(jg))
+    _, _, _, jg = jaw_com(kern, q, np.zeros(kern.ndof))
+    for a in range(2):
+        for b in range(2):
+            m[j + a, j + b] += kern.m_jaw * (jg[0, a] * jg[0, b] + jg[1, a] * jg[1, b])
     m[j + 1, j + 1] += kern.i_jaw_com
     h = kern.ih
     m[h, h] += kern.m_hyoid
     m[h + 1, h + 1] += kern.m_hyoid
     m[h + 2, h + 2] += kern.i_hyoid
     m[kern.il, kern.il] += kern.m_larynx
-    return m
 
 
 @njit(cache=True)
@@ -443,6 +447,30 @@ def rhs(kern, y, lam, l_del, ld_del, use_delay):
 
 
 @njit(cache=True)
+def project_nodes(a, jac, dofs, nd, n):
+    """``J^T a J`` (n, n) for a nodal matrix ``a`` (2N, 2N) and the node Jacobians ``J``.
+
+    Uses the sparsity of ``J`` (at most 3 DOF per node) instead of dense products.
+    """
+    rows = a.shape[0]
+    x = np.zeros((rows, n))                       # a J
+    for i in range(rows // 2):
+        for c in range(2):
+            for k in range(nd[i]):
+                w = jac[i, c, k]
+                if w != 0.0:
+                    x[:, dofs[i, k]] += w * a[:, 2 * i + c]
+    s = np.zeros((n, n))                          # J^T (a J)
+    for i in range(rows // 2):
+        for c in range(2):
+            for k in range(nd[i]):
+                w = jac[i, c, k]
+                if w != 0.0:
+                    s[dofs[i, k], :] += w * x[2 * i + c, :]
+    return s
+
+
+@njit(cache=True)
 def _scatter_rank(s, jac_rows, dofs, nd, weight):
     """``s += weight * J^T J`` for a (r, nd) block of Jacobian rows on DOF ``dofs``."""
     for a in range(nd):
@@ -467,26 +495,9 @@ def newton_matrix(kern, q, qd, force_state, gamma):
     n, m = kern.ndof, kern.n_fibres
     x, v, _, jac, dofs, nd = bones.points_state(kern, kern.node_body * 0, kern.node_pts,
                                                 kern.node_r, q, qd)
-    n2 = 2 * kern.n_nodes
-    jfull = np.zeros((n2, n))
-    for i in range(kern.n_nodes):
-        for k in range(nd[i]):
-            jfull[2 * i, dofs[i, k]] = jac[i, 0, k]
-            jfull[2 * i + 1, dofs[i, k]] = jac[i, 1, k]
     tongue = kern.mass + (gamma * kern.beta + gamma * gamma) * kern.stiffness
-    s = jfull.T @ (tongue @ jfull)
-    # bones' own inertia
-    j = kern.ij
-    _, _, _, jg = jaw_com(kern, q, qd)
-    for a in range(2):
-        for b in range(2):
-            s[j + a, j + b] += kern.m_jaw * (jg[0, a] * jg[0, b] + jg[1, a] * jg[1, b])
-    s[j + 1, j + 1] += kern.i_jaw_com
-    h = kern.ih
-    s[h, h] += kern.m_hyoid
-    s[h + 1, h + 1] += kern.m_hyoid
-    s[h + 2, h + 2] += kern.i_hyoid
-    s[kern.il, kern.il] += kern.m_larynx
+    s = project_nodes(tongue, jac, dofs, nd, n)
+    add_bone_inertia(kern, q, s)
     # palate contact
     g2 = gamma * gamma
     row = np.zeros((1, 3))
