@@ -370,6 +370,13 @@ class Model:
             out[name + "_rate"] = float(state.y[n + k.ij + i])
         return out
 
+    def fibre_paths(self, state: State) -> list[np.ndarray]:
+        """Each fibre's chain of points (P_i, 2), m, in the current configuration."""
+        n = self.ndof
+        points = system.fibre_points(self.kernel, state.y[:n], state.y[n:2 * n])[0]
+        ptr = self.kernel.fib_ptr
+        return [points[ptr[i]:ptr[i + 1]] for i in range(len(ptr) - 1)]
+
     def contact_forces(self, state: State) -> np.ndarray:
         """Palate contact force on each node (N, 2), N."""
         n = self.ndof

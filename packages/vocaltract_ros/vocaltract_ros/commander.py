@@ -28,15 +28,14 @@ import sys
 import threading
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-import rclpy
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 from vocaltract.errors import TrajectoryError, VocalTractError
 from vocaltract.trajectory import COMMANDS, load_trajectory
 from vocaltract_msgs.msg import Commands
+from vocaltract_ros.spin import spin_node
 from vocaltract_ros.topics import COMMANDS as COMMANDS_TOPIC
 
 #: Trajectory played when none is given (config/trajectories/neutral.yaml).
@@ -202,21 +201,7 @@ class Commander(Node):
 
 def main(args=None):
     """Run the commander until SIGINT/SIGTERM; returns the exit status (1: cannot start)."""
-    rclpy.init(args=args)
-    status = 0
-    commander = None
-    try:
-        commander = Commander()
-        rclpy.spin(commander)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except CommanderError:
-        status = 1  # already logged by the node
-    finally:
-        if commander is not None:
-            commander.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return spin_node(Commander, CommanderError, args)
 
 
 if __name__ == '__main__':

@@ -48,20 +48,18 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Vector3
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import ColorRGBA, Header
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
-from vocaltract import system
 from vocaltract.errors import DivergenceError, VocalTractError
 from vocaltract.model import Model
 from vocaltract_msgs.msg import ArticulatorState, Lambda, MeshState, MuscleState
 from vocaltract_ros import topics
+from vocaltract_ros.spin import spin_node
 
 #: Frame of every published state and marker (the model frame: x anterior, y superior).
 FRAME_ID = 'vocaltract'
@@ -540,16 +538,13 @@ class Simulator(Node):
             sphere.scale = Vector3(x=SPHERE_DIAMETER_M, y=SPHERE_DIAMETER_M,
                                    z=SPHERE_DIAMETER_M)
             spheres.append(sphere)
-        n = model.ndof
-        points = system.fibre_points(model.kernel, state.y[:n], state.y[n:2 * n])[0]
-        ptr = model.kernel.fib_ptr
         level = np.clip(model.muscle_state(state, lam)['force'] / self._fmax, 0.0, 1.0)
         fibres = marker('fibres', Marker.LINE_LIST)
         segments, colours = [], []
-        for i in range(len(ptr) - 1):
+        for i, path in enumerate(model.fibre_paths(state)):
             colour = _colour(level[i], 0.2, 1.0 - level[i])  # blue (slack) .. red (f_max)
-            for k in range(ptr[i], ptr[i + 1] - 1):
-                segments += [points[k], points[k + 1]]
+            for a, b in zip(path[:-1], path[1:]):
+                segments += [a, b]
                 colours += [colour, colour]
         fibres.points = [Point(x=float(p[0]), y=float(p[1])) for p in segments]
         fibres.colors = colours
@@ -622,21 +617,7 @@ class Simulator(Node):
 
 def main(args=None):
     """Run the simulator until SIGINT/SIGTERM; returns the exit status (1: cannot start)."""
-    rclpy.init(args=args)
-    status = 0
-    simulator = None
-    try:
-        simulator = Simulator()
-        rclpy.spin(simulator)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SimulatorError:
-        status = 1  # already logged by the node
-    finally:
-        if simulator is not None:
-            simulator.destroy_node()
-        rclpy.try_shutdown()
-    return status
+    return spin_node(Simulator, SimulatorError, args)
 
 
 if __name__ == '__main__':
