@@ -97,8 +97,10 @@ def test_publishes_at_the_rate_stamped_with_the_node_clock(make_node, namespace,
     assert before <= stamps[0] and stamps[-1] <= time.time()  # system (wall) time
     intervals = [b - a for a, b in zip(stamps, stamps[1:])]
     assert min(intervals) > 0
-    # 20 ms; the tolerance allows for late ticks on a loaded 2-core machine
-    assert statistics.median(intervals) == pytest.approx(0.02, abs=0.005)
+    # 20 ms nominal. rclpy skips late timer ticks when the process is starved (seen at a
+    # 30 ms median while CI ran the suite on 2 cores), so the bound only separates the
+    # configured 50 Hz from the default 100 Hz (10 ms) and from a stalled timer.
+    assert 0.015 <= statistics.median(intervals) <= 0.04
     # every message is the trajectory at its own stamp: one origin for all
     origins = [_origin(m) for m in messages]
     assert max(origins) - min(origins) < 1e-6
