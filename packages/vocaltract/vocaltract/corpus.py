@@ -81,6 +81,7 @@ from scipy.optimize import brentq
 
 from vocaltract import maeda
 from vocaltract.errors import ConfigError
+from vocaltract.paths import DATA_DIR
 
 GENERATOR_VERSION = 1
 """Version of the generating algorithm; bump it whenever a seed would give other numbers."""
@@ -131,7 +132,7 @@ CLIP_LIMIT_SD = 3.0
 HELDOUT_LIMIT_SD = 2.5
 """Held-out parameter vectors lie within +-HELDOUT_LIMIT_SD."""
 
-DEFAULT_PATH = Path(__file__).resolve().parents[3] / "data" / "corpus" / "pb_like_corpus.npz"
+DEFAULT_PATH = DATA_DIR / "corpus" / "pb_like_corpus.npz"
 """The shipped default corpus, ``<repo>/data/corpus/pb_like_corpus.npz`` (+ ``.json``)."""
 
 _ARRAYS = ("times", "parameters", "protrusion", "sentence", "pause")

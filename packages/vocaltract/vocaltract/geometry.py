@@ -42,11 +42,11 @@ import yaml
 
 from vocaltract import maeda
 from vocaltract.errors import ConfigError
+from vocaltract.paths import CONFIG_DIR, DATA_DIR
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
-DEFAULT_GEOMETRY_PATH = REPO_ROOT / "data" / "pb_geometry.yaml"
-DEFAULT_MUSCLES_PATH = REPO_ROOT / "config" / "muscles.yaml"
-DEFAULT_MODEL_PATH = REPO_ROOT / "config" / "model.yaml"
+DEFAULT_GEOMETRY_PATH = DATA_DIR / "pb_geometry.yaml"
+DEFAULT_MUSCLES_PATH = CONFIG_DIR / "muscles.yaml"
+DEFAULT_MODEL_PATH = CONFIG_DIR / "model.yaml"
 
 BODIES = ("tongue", "jaw", "hyoid", "larynx", "skull", "sternum")
 """Bodies a fibre point can be fixed to."""

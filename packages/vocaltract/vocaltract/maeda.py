@@ -27,10 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from vocaltract.errors import ConfigError
+from vocaltract.paths import SHARED_DIR
 
-DEFAULT_TABLE_PATH = (
-    Path(__file__).resolve().parents[3].parent / "shared" / "data" / "maeda_pb" / "pb1_spec.dat"
-)
+DEFAULT_TABLE_PATH = SHARED_DIR / "data" / "maeda_pb" / "pb1_spec.dat"
 """``<repo>/../shared/data/maeda_pb/pb1_spec.dat``; the table is never copied into the repo."""
 
 TONGUE_FIRST_LINE = 6

@@ -77,9 +77,9 @@ import numpy as np
 import yaml
 
 from vocaltract.errors import TrajectoryError
+from vocaltract.paths import CONFIG_DIR
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
-TRAJECTORY_DIR = REPO_ROOT / "config" / "trajectories"
+TRAJECTORY_DIR = CONFIG_DIR / "trajectories"
 """Where :func:`resolve_trajectory` finds trajectories given by name."""
 
 COMMANDS = ("jaw_rotation", "jaw_protrusion", "larynx_height", "tongue_dorsum", "tongue_tip",

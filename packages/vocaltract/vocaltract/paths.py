@@ -1,0 +1,12 @@
+"""Where the repository's data and configuration live, seen from the installed package.
+
+The core is installed editable from ``packages/vocaltract``, so the repository root is
+three levels above this file; the Maeda table is read from the sibling ``shared/`` folder.
+"""
+
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parents[3]
+CONFIG_DIR = REPO_ROOT / "config"
+DATA_DIR = REPO_ROOT / "data"
+SHARED_DIR = REPO_ROOT.parent / "shared"
