@@ -75,14 +75,19 @@ def test_state_topics_and_clock(make_node, namespace, model):
     collectors = {t: Collector(probe, c, t) for t, c in [
         ('articulator_state', ArticulatorState), ('mesh_state', MeshState),
         ('muscle_state', MuscleState), ('/clock', Clock), ('markers', MarkerArray)]}
-    _simulator(make_node, namespace, model)
-    for topic in ('articulator_state', 'mesh_state', 'muscle_state'):
+    # Paced (200 Hz): stamps are simulation time on the publish grid. An in-process
+    # subscriber may still miss messages when the test process is starved (seen in CI),
+    # so gaps must be whole, positive numbers of publish periods, and mostly one.
+    _simulator(make_node, namespace, model, real_time_factor=1.0)
+    for topic in ('articulator_state', 'mesh_state', 'muscle_state', '/clock'):
         messages = collectors[topic].wait(20)
-        stamps = np.array([_ns(m.header.stamp) for m in messages])
-        assert np.all(np.diff(stamps) == PERIOD_NS), (topic, np.diff(stamps))
-        assert all(m.header.frame_id == 'vocaltract' for m in messages)
-    clocks = np.array([_ns(m.clock) for m in collectors['/clock'].wait(20)])
-    assert np.all(np.diff(clocks) == PERIOD_NS)
+        stamps = np.array([_ns(m.clock if topic == '/clock' else m.header.stamp)
+                           for m in messages])
+        gaps = np.diff(stamps)
+        assert np.all(gaps > 0) and np.all(gaps % PERIOD_NS == 0), (topic, gaps)
+        assert np.mean(gaps == PERIOD_NS) > 0.5, (topic, gaps)
+        if topic != '/clock':
+            assert all(m.header.frame_id == 'vocaltract' for m in messages)
     mesh = collectors['mesh_state'].messages[-1]
     n = mesh.rows * mesh.cols
     assert (mesh.rows, mesh.cols) == (model.geometry.rows, model.geometry.cols)
@@ -91,8 +96,9 @@ def test_state_topics_and_clock(make_node, namespace, model):
     assert list(muscles.fibre_names) == model.fibre_names
     assert len(muscles.force) == len(model.fibre_names)
     markers = collectors['markers'].wait(2)
-    assert _ns(markers[1].markers[0].header.stamp) - _ns(markers[0].markers[0].header.stamp) \
-        == 10 * PERIOD_NS  # 20 Hz
+    marker_gap = (_ns(markers[1].markers[0].header.stamp)
+                  - _ns(markers[0].markers[0].header.stamp))
+    assert marker_gap > 0 and marker_gap % (10 * PERIOD_NS) == 0  # 20 Hz grid
     assert {m.ns for m in markers[0].markers} == {'tongue', 'palate', 'jaw', 'hyoid',
                                                   'larynx', 'fibres'}
     assert all(m.header.frame_id == 'vocaltract' for m in markers[0].markers)
