@@ -42,7 +42,7 @@ Kernel = namedtuple("Kernel", [
     # hyoid and larynx
     "g0", "m_hyoid", "i_hyoid", "x_larynx", "m_larynx", "gravity",
     # fibres as chains of points
-    "fib_ptr", "pt_body", "pt_node", "pt_r", "node_pts",
+    "fib_ptr", "pt_body", "pt_node", "pt_r", "node_pts", "node_pt_body",
     # muscle parameters per fibre
     "rho", "f_max", "k_p", "l_rest", "fv", "c", "mu", "tau",
     # palate segments
@@ -128,6 +128,7 @@ def build_kernel(geometry, params, fe) -> Kernel:
         fib_ptr=np.asarray(ptr, np.int64), pt_body=np.asarray(pts_body, np.int64),
         pt_node=np.asarray(pts_node, np.int64), pt_r=np.asarray(pts_r, float).reshape(-1, 2),
         node_pts=np.arange(n_nodes, dtype=np.int64),
+        node_pt_body=np.full(n_nodes, TONGUE, np.int64),
         rho=np.asarray(geometry.fibre_rho, float), f_max=np.asarray(geometry.fibre_f_max, float),
         k_p=np.asarray(geometry.fibre_k_p, float),
         l_rest=np.asarray(geometry.fibre_rest_length, float), fv=fv,
@@ -195,10 +196,15 @@ def add_jt(gen, jac, dofs, nd, fx, fy):
 
 
 @njit(cache=True)
+def node_points(kern, q, qd):
+    """:func:`bones.points_state` of every tongue node (row-major)."""
+    return bones.points_state(kern, kern.node_pt_body, kern.node_pts, kern.node_r, q, qd)
+
+
+@njit(cache=True)
 def node_states(kern, q, qd):
     """Node positions (N, 2), velocities (N, 2) and ``Jdot Qdot`` accelerations (N, 2)."""
-    p, v, b, _, _, _ = bones.points_state(kern, kern.node_body * 0, kern.node_pts, kern.node_r,
-                                    q, qd)
+    p, v, b, _, _, _ = node_points(kern, q, qd)
     return p, v, b
 
 
@@ -286,8 +292,7 @@ def dynamics(kern, q, qd, force_state, accel, with_muscles, with_contact):
     ``accel`` (ndof,); the fibre lengths and rates (n_fibres,); the nodal contact forces
     (N, 2).
     """
-    x, v, b, jac, dofs, nd = bones.points_state(kern, kern.node_body * 0, kern.node_pts,
-                                          kern.node_r, q, qd)
+    x, v, b, jac, dofs, nd = node_points(kern, q, qd)
     n_nodes = kern.n_nodes
     # tongue nodal forces: elasticity + Rayleigh damping + weight (Appendix, V_t), and the
     # velocity-dependent term J^T M_t (Jdot Qdot), nonzero on attached nodes only
@@ -359,8 +364,7 @@ def mass_times(kern, q, a):
 def mass_matrix(kern, q):
     """``M(Q)`` (ndof, ndof) of eq. (A5): ``J^T M_t J`` plus the bones' inertia."""
     n = kern.ndof
-    _, _, _, jac, dofs, nd = bones.points_state(kern, kern.node_body * 0, kern.node_pts,
-                                                kern.node_r, q, np.zeros(n))
+    _, _, _, jac, dofs, nd = node_points(kern, q, np.zeros(n))
     m = project_nodes(kern.mass, jac, dofs, nd, n)
     add_bone_inertia(kern, q, m)
     return m
@@ -493,8 +497,7 @@ def newton_matrix(kern, q, qd, force_state, gamma):
     with this matrix (and rank-one updates of it), it only needs to be close.
     """
     n, m = kern.ndof, kern.n_fibres
-    x, v, _, jac, dofs, nd = bones.points_state(kern, kern.node_body * 0, kern.node_pts,
-                                                kern.node_r, q, qd)
+    x, v, _, jac, dofs, nd = node_points(kern, q, qd)
     tongue = kern.mass + (gamma * kern.beta + gamma * gamma) * kern.stiffness
     s = project_nodes(tongue, jac, dofs, nd, n)
     add_bone_inertia(kern, q, s)
