@@ -75,9 +75,23 @@ validation:
   incisor_jaw_consistency_m: 0.001
 
 solver:
-  # scipy.optimize SLSQP on the reduced problem (forces a / f_max and node arc lengths in
-  # mm; cost in mm^2; equalities in N): iteration limit and convergence tolerance.
-  max_iterations: 200
+  # Augmented Lagrangian on the reduced problem (forces a / f_max and node arc lengths in
+  # mm, bones in mm or 10 mrad; cost in (10 mm)^2 or sigma^2; equalities in N): initial
+  # penalty rho [1/N^2 in cost units], stop when every equality is below
+  # feasibility_tolerance_n [N] (before the Newton polish, which then takes the residual
+  # to round-off) and every inequality holds; at most max_outer_iterations multiplier
+  # updates. Each subproblem: scipy least_squares (trf) with these tolerances and at most
+  # max_evaluations residual evaluations.
+  penalty: 100.0
+  feasibility_tolerance_n: 1.0e-6
+  max_outer_iterations: 8
   ftol: 1.0e-10
-  # Newton projection steps on the equalities after SLSQP (bounds held).
+  xtol: 1.0e-10
+  gtol: 1.0e-10
+  max_evaluations: 150
+  # Newton projection steps on the equalities after the optimiser (bounds held); when the
+  # multiplier updates run out with the violation below polish_from_n [N] and the last
+  # subproblem converged, the polish finishes the equalities and the fit is judged on the
+  # final residual.
   polish_iterations: 6
+  polish_from_n: 0.01

@@ -40,20 +40,23 @@ So the unknowns are ``Q``, ``a`` in ``[0, f_max]`` (36) and the node arc lengths
 cocontraction). The cocontraction cost is then ``sum (ln(1 + a/rho) / c)^2``.
 
 Solver (reduced space, :class:`_Problem`): the upper nodes' coordinates follow from ``s``
-and the observed bones are fixed (MN gives the jaw's two DOF through
-:meth:`Fitter.jaw_from_incisor`); for given ``(a, s)`` the remaining DOF (interior tongue
-nodes, unobserved bones) are solved from their own equilibrium rows by Newton's method
-(compiled forward-difference ``dF/dQ``, continuation in steps of <= 2 mm from the last
-converged configuration). SLSQP then minimises the cost over ``(a, s)`` subject to the
-equilibrium rows of the prescribed DOF (the muscles must hold surface and bones where they
-are observed), the ordering/gap constraints and the plausible ranges of the unobserved
-bones, with derivatives by the implicit-function theorem; a few minimum-norm Newton steps
-on those rows finish. A fit succeeds when SLSQP converged, the relative residual is below
-``relative_tolerance`` and every inequality holds; otherwise the best point is returned
-with ``success=False`` and the reasons.
+and every bony DOF is an outer quantity, fixed where observed (MN gives the jaw's two DOF
+through :meth:`Fitter.jaw_from_incisor`) and a bounded variable where not (the plausible
+ranges). For given outer variables the interior tongue nodes are solved from their own
+equilibrium rows by Newton's method (compiled forward-difference ``dF/dQ``, continuation in
+steps of <= 2 mm from the last converged configuration); held by the tongue's elasticity,
+that solve is well posed. The cost is then minimised subject to the equilibrium rows of the
+outer DOF (the muscles must hold surface and bones where they are) and the ordering/gap
+constraints by an augmented Lagrangian whose subproblems are bounded nonlinear least squares
+(scipy ``least_squares``, trust region), with derivatives by the implicit-function theorem;
+a few Newton steps on the equalities finish. A warm start reuses the previous frame's
+configuration, forces, node positions and multipliers. A fit succeeds when the optimiser
+converged, the relative residual is below ``relative_tolerance``, every inequality holds and
+the bones are plausible; otherwise the best point is returned with ``success=False`` and the
+reasons.
 
 The chord-sag constraint (``max_sag_m``) is implemented but disabled in
-``config/fit.yaml`` (null): with it SLSQP did not converge on the corpus frames tried.
+``config/fit.yaml`` (null), see there.
 
 Fit quality reported (definitions):
 
@@ -69,12 +72,13 @@ Fit quality reported (definitions):
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from numba import njit
-from scipy import optimize
+from scipy import linalg, optimize
 from scipy.interpolate import CubicSpline
 
 from . import contact, maeda, system
@@ -90,10 +94,16 @@ SAG_SAMPLES = (0.25, 0.5, 0.75)
 _MM = 1e-3
 _ANGLE_UNIT = 1e-2
 _TORQUE_ARM_M = 0.02
+#: Evaluations of the reduced problem kept by point.
+_CACHE_SIZE = 16
 
 
 class FitInputError(VocalTractError):
     """A malformed observation; the message says what is wrong."""
+
+
+class _InnerFailure(Exception):
+    """The inner equilibrium solve found no equilibrium at a trial point of the optimiser."""
 
 
 def load_fit_parameters(path: Path | str | None = None) -> dict:
@@ -287,6 +297,9 @@ class FitResult:
     bones: dict = field(default_factory=dict)
     plausible: bool = False
     implausible: tuple = ()
+    #: The optimiser's final multipliers and penalty (equalities, inequalities, rho): the
+    #: warm start of the next frame's augmented Lagrangian.
+    multipliers: tuple | None = None
 
     def to_dict(self, model) -> dict:
         """The fit-frame ``--json`` output of issue 4 (plus diagnostics)."""
@@ -356,13 +369,18 @@ class _Problem:
     """The reduced program of one frame.
 
     Prescribed DOF ``P``: the upper nodes' coordinates (on the contour spline at arc
-    lengths ``s``) and the observed bony DOF. Inner DOF ``I``: every other DOF, solved from
-    the equilibrium rows ``F_I(Q) = 0`` by Newton's method for given outer variables
-    ``theta = [a / f_max (36), s (8, mm)]``. The remaining equality constraints are the
-    equilibrium rows ``F_P = 0`` (the muscles must hold the surface and bones where they
-    are observed). Derivatives by the implicit-function theorem on the full
-    ``K = dF/dQ`` (compiled forward differences): ``dQ_I/dtheta = -K_II^-1 (K_IP dQ_P/dtheta
-    + dF_I/dtheta)``, ``dF_P/dtheta = K_PP dQ_P/dtheta + K_PI dQ_I/dtheta + dF_P/dtheta``.
+    lengths ``s``) and every bony DOF, observed (fixed) or not (an optimisation variable
+    bounded to its plausible range). Inner DOF ``I``: the other tongue nodes, solved from
+    their equilibrium rows ``F_I(Q) = 0`` by Newton's method for given outer variables
+    ``theta = [a / f_max (36), s (8, mm), free bones (mm or 10 mrad)]``; with the surface
+    and the bones in place they are held by the tongue's elasticity, so this solve is well
+    posed for any forces (with a bone among the inner DOF it is not: a hyoid whose muscles
+    are slack has no equilibrium near the observed one). The remaining equality
+    constraints are the equilibrium rows ``F_P = 0`` (the muscles must hold the surface and
+    the bones where they are). Derivatives by the implicit-function theorem on the full
+    ``K = dF/dQ`` (compiled forward differences): ``dQ_I/dtheta = -K_II^-1 (K_IP
+    dQ_P/dtheta + dF_I/dtheta)``, ``dF_P/dtheta = K_PP dQ_P/dtheta + K_PI dQ_I/dtheta +
+    dF_P/dtheta``.
     """
 
     def __init__(self, fitter: "Fitter", obs: Observation, cost: str):
@@ -384,73 +402,102 @@ class _Problem:
                 q_fixed[k.ih + i] = obs.hyoid[i]
         if obs.larynx_height is not None:
             q_fixed[k.il] = obs.larynx_height
-        self.q_fixed = q_fixed
+        self.fixed_idx = np.array(sorted(q_fixed), np.int64)
+        self.fixed_val = np.array([q_fixed[i] for i in sorted(q_fixed)])
+        # unobserved bones: variables within the plausible ranges (unit mm or 10 mrad)
+        self.free_bones = []
+        for n, (lo, hi) in fitter.bone_bounds.items():
+            idx = k.ij + BONE_DOFS.index(n)
+            if idx not in q_fixed:
+                unit = _ANGLE_UNIT if idx in fitter.angle_dofs else _MM
+                self.free_bones.append((idx, lo, hi, unit))
+        self.b_idx = np.array([fb[0] for fb in self.free_bones], np.int64)
+        self.b_unit = np.array([fb[3] for fb in self.free_bones])
         self.up_dofs = np.array([[k.node_dof[n], k.node_dof[n] + 1] for n in fitter.upper],
                                 np.int64)
-        prescribed = sorted(set(self.up_dofs.ravel().tolist()) | set(q_fixed))
-        self.P = np.array(prescribed, np.int64)
-        self.I = np.array([i for i in range(k.ndof) if i not in set(prescribed)], np.int64)
+        bone_dofs = set(range(k.ij, k.ij + len(BONE_DOFS)))
+        prescribed = set(self.up_dofs.ravel().tolist()) | bone_dofs
+        self.P = np.array(sorted(prescribed), np.int64)
+        self.I = np.array([i for i in range(k.ndof) if i not in prescribed], np.int64)
         self.all = np.arange(k.ndof, dtype=np.int64)
         self.steps = np.where(np.isin(self.all, fitter.angle_dofs),
                               p["equilibrium"]["fd_step_rad"], p["equilibrium"]["fd_step_m"])
-        self.nf, self.nu = k.n_fibres, fitter.upper.size
+        self.nf, self.nu, self.nb = k.n_fibres, fitter.upper.size, len(self.free_bones)
+        self.sl_a = slice(0, self.nf)
+        self.sl_s = slice(self.nf, self.nf + self.nu)
+        self.sl_b = slice(self.nf + self.nu, self.nf + self.nu + self.nb)
+        self.nz = self.sl_b.stop
         self.fscale = np.where(np.isin(self.P, fitter.angle_dofs), 1.0 / _TORQUE_ARM_M, 1.0)
         self.gap = fitter.rest_gap * p["contour"]["min_gap_fraction_of_rest"] * \
             self.length / fitter.rest_length
         sag = p["contour"].get("max_sag_m")
         self.sag2 = None if sag is None else (sag / _MM) ** 2
-        # start of the inner solves; the observed bones are reached by continuation
+        # start of the inner solves; the prescribed DOF are reached by continuation
         self.q = fitter.q_rest.copy()
-        self.fixed_idx = np.array(sorted(q_fixed), np.int64)
-        self.fixed_val = np.array([q_fixed[i] for i in sorted(q_fixed)])
         self.p_unit = np.where(np.isin(self.P, fitter.angle_dofs), 0.02, 2e-3)
-        # unobserved bones carry plausibility inequalities
-        self.free_bones = [(k.ij + BONE_DOFS.index(n), lo, hi)
-                           for n, (lo, hi) in fitter.bone_bounds.items()
-                           if k.ij + BONE_DOFS.index(n) not in q_fixed]
-        self.sl_a = slice(0, self.nf)
-        self.sl_s = slice(self.nf, self.nf + self.nu)
         self.inner_tol = float(p["equilibrium"]["inner_tolerance_n"])
         self.inner_iter = int(p["equilibrium"]["inner_max_iterations"])
         self.n_inner = 0
-        self.inner_failed = False
-        self._k_last = None
-        self._cache_z = None
+        self.n_jacobians = 0
+        self.last_ok = True            # the inner solve of the last evaluation converged
+        self.strict = False            # raise _InnerFailure instead of going on
+        self._lu = None
+        # the last evaluations by point: re-evaluating an accepted point must not start
+        # the inner solve from another trial's configuration (it could land on another
+        # equilibrium branch)
+        self._cache = OrderedDict()
 
     # ---- variables
     def unpack(self, z):
-        return z[self.sl_a] * self.k.f_max, z[self.sl_s] * _MM
+        """``a`` (36,) N, ``s`` (8,) m, free bony DOF (nb,) m or rad."""
+        return z[self.sl_a] * self.k.f_max, z[self.sl_s] * _MM, z[self.sl_b] * self.b_unit
 
-    def pack(self, a, s):
-        return np.concatenate([a / self.k.f_max, s / _MM])
+    def pack(self, a, s, q):
+        """Optimiser variables from forces, arc lengths and the free bones of ``q``."""
+        return np.concatenate([a / self.k.f_max, s / _MM, q[self.b_idx] / self.b_unit])
 
     def bounds(self):
         p = self.f.params["contour"]
-        lo = np.zeros(self.nf + self.nu)
+        lo = np.zeros(self.nz)
         hi = np.ones_like(lo)
         su_lo, su_hi = np.zeros(self.nu), np.full(self.nu, self.length / _MM)
         first, last = p["first_node_fraction"], p["last_node_fraction"]
         su_lo[0], su_hi[0] = first[0] * self.length / _MM, first[1] * self.length / _MM
         su_lo[-1], su_hi[-1] = last[0] * self.length / _MM, last[1] * self.length / _MM
         lo[self.sl_s], hi[self.sl_s] = su_lo, su_hi
+        lo[self.sl_b] = [fb[1] / fb[3] for fb in self.free_bones]
+        hi[self.sl_b] = [fb[2] / fb[3] for fb in self.free_bones]
         return lo, hi
 
     # ---- inner solve and derivatives
-    def _prescribe(self, q, s):
+    def _prescribe(self, q, s, b):
         """Put the prescribed DOF of ``q`` in place: upper nodes at ``s`` (m), bones."""
         x = self.spline(s)
         q[self.up_dofs[:, 0]] = x[:, 0]
         q[self.up_dofs[:, 1]] = x[:, 1]
         q[self.fixed_idx] = self.fixed_val
+        q[self.b_idx] = b
+
+    def _jacobian(self, q, a):
+        g, kq = _equilibrium_and_jacobian(self.k, q, a, self.all, self.steps)
+        self.n_jacobians += 1
+        try:
+            self._lu = linalg.lu_factor(kq[np.ix_(self.I, self.I)], check_finite=False)
+        except (ValueError, linalg.LinAlgError):
+            self._lu = None
+        return g, kq
 
     def _eval(self, z):
-        if self._cache_z is not None and np.array_equal(z, self._cache_z):
-            return self._cache
-        a, s = self.unpack(z)
+        key = z.tobytes()
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            self.last_ok = True
+            return self._cache[key]
+        a, s, b = self.unpack(z)
         I, P = self.I, self.P
         q = self.q.copy()
         target = q.copy()
-        self._prescribe(target, s)
+        self._prescribe(target, s, b)
         # continuation: move the prescribed DOF in steps of <= 2 mm / 0.02 rad from where
         # the last converged solve had them (a cold start begins at rest, centimetres away)
         jump = np.max(np.abs(target[P] - q[P]) / self.p_unit)
@@ -459,55 +506,66 @@ class _Problem:
         ok = True
         for sub in range(1, n_sub + 1):
             q[P] = start_p + (target[P] - start_p) * sub / n_sub
-            ok, g, kq = self._inner(q, a)
+            ok = self._inner(q, a)
             if not ok:
                 break
+        self.last_ok = ok
         if not ok:
-            self.inner_failed = True
+            if self.strict:
+                raise _InnerFailure
         else:
             self.q = q.copy()                               # next inner solve starts here
+        g, kq = self._jacobian(q, a)
         jl = system.fibre_jacobian(self.k, q)
         length, _ = system.fibre_kinematics(self.k, q, np.zeros(self.k.ndof))
         # dQ/dtheta (ndof, ntheta)
-        ntheta = self.nf + self.nu
+        ntheta = self.nz
         dq_p = np.zeros((self.k.ndof, ntheta))
         ds = self.dspline(s) * _MM
         for i in range(self.nu):
             dq_p[self.up_dofs[i, 0], self.nf + i] = ds[i, 0]
             dq_p[self.up_dofs[i, 1], self.nf + i] = ds[i, 1]
+        dq_p[self.b_idx, np.arange(self.sl_b.start, self.sl_b.stop)] = self.b_unit
         df_a = np.zeros((self.k.ndof, ntheta))
         df_a[:, :self.nf] = -(jl.T * (self.f.fv0 * self.k.f_max))
         rhs = kq[I] @ dq_p + df_a[I]
-        try:
-            dqi = -np.linalg.solve(kq[np.ix_(I, I)], rhs)
-        except np.linalg.LinAlgError:
+        if self._lu is None:
             dqi = np.zeros((I.size, ntheta))
-            self.inner_failed = True
+            ok = self.last_ok = False
+        else:
+            dqi = -linalg.lu_solve(self._lu, rhs, check_finite=False)
         dq = dq_p.copy()
         dq[I] = dqi
         dfp = kq[P] @ dq + df_a[P]
-        self._cache_z = z.copy()
-        self._cache = (q, a, s, g, dq, dfp, jl, length)
-        return self._cache
+        out = (q, a, s, g, dq, dfp, jl, length)
+        if ok:
+            self._cache[key] = out
+            if len(self._cache) > _CACHE_SIZE:
+                self._cache.popitem(last=False)
+        return out
 
-    def _inner(self, q, a):
-        """Newton on the inner rows ``F_I(Q) = 0`` in place; (converged, F, dF/dQ)."""
+    def _inner(self, q, a) -> bool:
+        """Newton on the inner rows ``F_I(Q) = 0`` in place, with the factored ``K_II`` of
+        the last Jacobian while it keeps halving the residual; True when converged."""
         I = self.I
+        last = np.inf
         for _ in range(self.inner_iter):
-            g, kq = _equilibrium_and_jacobian(self.k, q, a, self.all, self.steps)
+            g = _equilibrium(self.k, q, a)
             self.n_inner += 1
-            if np.max(np.abs(g[I])) < self.inner_tol:
-                return True, g, kq
-            try:
-                dq = np.linalg.solve(kq[np.ix_(I, I)], -g[I])
-            except np.linalg.LinAlgError:
-                return False, g, kq
-            # a step of at most 5 mm / 0.1 rad keeps Newton inside the contact's smooth part
-            scale = min(1.0, 5e-3 / max(np.max(np.abs(dq)), 1e-300))
-            q[I] += scale * dq
-            if not np.all(np.isfinite(q)):
-                return False, g, kq
-        return False, g, kq
+            res = np.max(np.abs(g[I]))
+            if res < self.inner_tol:
+                return True
+            if not np.isfinite(res):
+                return False
+            if self._lu is None or res > 0.5 * last:
+                g = self._jacobian(q, a)[0]
+                if self._lu is None:
+                    return False
+            last = res
+            dq = -linalg.lu_solve(self._lu, g[I], check_finite=False)
+            # a step of at most 5 mm keeps Newton inside the contact's smooth part
+            q[I] += min(1.0, 5e-3 / max(np.max(np.abs(dq)), 1e-300)) * dq
+        return False
 
     # ---- cost
     def cost_residuals(self, a, length):
@@ -524,21 +582,26 @@ class _Problem:
         r = self.cost_residuals(a, length)
         return float(r @ r) * self.f.cost_unit[self.cost_name]
 
-    def objective(self, z):
-        q, a, s, g, dq, _, jl, length = self._eval(z)
+    def cost_vector(self, z):
+        """The cost residuals at ``z`` (their squared sum is the cost in optimiser units)."""
+        _, a, _, _, _, _, _, length = self._eval(z)
+        return self.cost_residuals(a, length)
+
+    def cost_jac(self, z):
+        """``d cost_vector / dz`` (36, nz)."""
+        _, a, _, _, dq, _, jl, length = self._eval(z)
         k = self.k
-        r = self.cost_residuals(a, length)
         unit = np.sqrt(self.f.cost_unit[self.cost_name])
-        grad = np.zeros_like(z)
+        jac = np.zeros((self.nf, z.size))
         if self.cost_name == "cocontraction":
-            grad[self.sl_a] = 2.0 * r / (k.c * (k.rho + a)) / unit * k.f_max
+            jac[:, self.sl_a] = np.diag(k.f_max / (k.c * (k.rho + a)) / unit)
         else:
             w = self.f.force_weight * unit
-            grad[self.sl_a] = 2.0 * r * self.f.fv0 * k.f_max / w
+            jac[:, self.sl_a] = np.diag(self.f.fv0 * k.f_max / w)
             dl = np.where(length > k.l_rest, k.k_p, 0.0) / w
             if np.any(dl):
-                grad += (2.0 * r * dl) @ (jl @ dq)
-        return float(r @ r), grad
+                jac += dl[:, None] * (jl @ dq)
+        return jac
 
     # ---- constraints
     def eq(self, z):
@@ -581,28 +644,27 @@ class _Problem:
         return d2, grad
 
     def ineq(self, z):
-        """Gap (mm), sag (mm^2) and bone-range (mm or 10 mrad) margins; >= 0 when met."""
-        s = z[self.sl_s]
+        """Gap (mm) and sag (mm^2) margins; >= 0 when met."""
         sag = [] if self.sag2 is None else self.sag2 - self._sag(z)[0]
-        q = self._eval(z)[0]
-        bones = []
-        for idx, lo, hi in self.free_bones:
-            unit = _ANGLE_UNIT if idx in self.f.angle_dofs else _MM
-            bones += [(q[idx] - lo) / unit, (hi - q[idx]) / unit]
-        return np.concatenate([np.diff(s) - self.gap / _MM, sag, bones])
+        return np.concatenate([np.diff(z[self.sl_s]) - self.gap / _MM, sag])
 
     def ineq_jac(self, z):
         jac_gap = np.zeros((self.nu - 1, z.size))
         for i in range(self.nu - 1):
             jac_gap[i, self.nf + i] = -1.0
             jac_gap[i, self.nf + i + 1] = 1.0
-        grad = np.zeros((0, z.size)) if self.sag2 is None else self._sag(z)[1]
-        dq = self._eval(z)[4]
-        rows = []
-        for idx, _, _ in self.free_bones:
-            unit = _ANGLE_UNIT if idx in self.f.angle_dofs else _MM
-            rows += [dq[idx] / unit, -dq[idx] / unit]
-        return np.vstack([jac_gap, -grad] + ([np.array(rows)] if rows else []))
+        return jac_gap if self.sag2 is None else np.vstack([jac_gap, -self._sag(z)[1]])
+
+
+@dataclass
+class _Summary:
+    """How the optimiser ended (the fields of scipy's result that :meth:`Fitter._result`
+    reads)."""
+
+    status: int
+    message: str
+    nit: int
+    multipliers: tuple
 
 
 class Fitter:
@@ -733,18 +795,106 @@ class Fitter:
                 self.forces_from_lambda(warm.q, warm.lam)
             frac = warm.arc_fraction.copy()
             prob.q = warm.q.copy()
+            multipliers = warm.multipliers
         else:
-            a0, frac = 0.02 * k.f_max, self.rest_fraction.copy()
+            a0, frac, multipliers = 0.02 * k.f_max, self.rest_fraction.copy(), None
         lo, hi = prob.bounds()
-        z = np.clip(prob.pack(a0, frac * prob.length), lo, hi)
-        sp = self.params["solver"]
-        sol = optimize.minimize(
-            prob.objective, z, jac=True, method="SLSQP", bounds=optimize.Bounds(lo, hi),
-            constraints=[{"type": "eq", "fun": prob.eq, "jac": prob.eq_jac},
-                         {"type": "ineq", "fun": prob.ineq, "jac": prob.ineq_jac}],
-            options={"maxiter": int(sp["max_iterations"]), "ftol": float(sp["ftol"])})
-        z = self._polish(prob, np.clip(sol.x, lo, hi), lo, hi)
+        z = np.clip(prob.pack(a0, frac * prob.length, prob.q), lo, hi)
+        prob.eq(z)
+        if not prob.last_ok:
+            # the start forces leave the interior nodes without an equilibrium (a fibre
+            # pulling a node onto its attachment); with slack fibres the interior is a
+            # linear elastic problem, which always has one
+            z[prob.sl_a] = 0.0
+            multipliers = None
+        z, sol = self._optimise(prob, z, lo, hi, multipliers)
+        z = self._polish(prob, z, lo, hi)
         return self._result(prob, z, sol, time.perf_counter() - start)
+
+    def _optimise(self, prob: _Problem, z: np.ndarray, lo, hi, start=None):
+        """Augmented-Lagrangian minimisation of the cost subject to ``F_P = 0`` and the
+        gap/sag inequalities ``c >= 0``, within the bounds.
+
+        Each subproblem minimises ``|r_cost|^2 + rho |F_P + mu / rho|^2 +
+        rho |max(0, nu / rho - c)|^2`` (Powell-Hestenes-Rockafellar), a sum of squares, with
+        scipy's bounded trust-region least squares (``trf``); the multipliers are updated
+        ``mu += rho F_P``, ``nu = max(0, nu - rho c)``, and ``rho`` grows tenfold when the
+        equality violation did not fall fourfold. The trust region rejects trial points at
+        which the inner DOF have no equilibrium (a fibre at ``f_max`` pulling a node onto its
+        attachment): they get a large residual. Returns the final point and a summary with
+        ``status`` (0: the violation is below the tolerance; 1: the multiplier updates ran
+        out with the last subproblem converged and the violation below ``polish_from_n``;
+        9: neither), ``message`` and ``nit``
+        (residual evaluations over all subproblems).
+        """
+        sp = self.params["solver"]
+        rho = float(sp["penalty"])
+        tol = float(sp["feasibility_tolerance_n"])
+        mu = np.zeros(prob.P.size)
+        nu = np.zeros(prob.ineq(z).size)
+        if start is not None and start[0].shape == mu.shape and start[1].shape == nu.shape:
+            mu, nu, rho = start[0].copy(), start[1].copy(), float(start[2])
+        nc = prob.nf
+        status, message, nit = 9, "iteration limit of the augmented Lagrangian", 0
+        last = np.inf
+        free = hi > lo                       # a variable with equal bounds stays fixed
+        z = z.copy()
+
+        def full(x):
+            out = z.copy()
+            out[free] = x
+            return out
+
+        def fun(x):
+            x = full(x)
+            try:
+                e = prob.eq(x)
+                r = prob.cost_vector(x)
+            except _InnerFailure:
+                return np.full(nc + mu.size + nu.size, 1e3)
+            c = prob.ineq(x)
+            return np.concatenate([r, np.sqrt(rho) * (e + mu / rho),
+                                   np.sqrt(rho) * np.maximum(0.0, nu / rho - c)])
+
+        def jac(x):
+            x = full(x)
+            prob.strict = False       # the start may have no inner equilibrium (cold fits)
+            c = prob.ineq(x)
+            act = (nu / rho - c) > 0.0
+            out = np.vstack([prob.cost_jac(x), np.sqrt(rho) * prob.eq_jac(x),
+                              -np.sqrt(rho) * prob.ineq_jac(x) * act[:, None]])[:, free]
+            prob.strict = True
+            return out
+
+        prob.strict = True
+        for _ in range(int(sp["max_outer_iterations"])):
+            sol = optimize.least_squares(fun, z[free], jac=jac, bounds=(lo[free], hi[free]),
+                                         method="trf",
+                                         x_scale=1.0, ftol=float(sp["ftol"]),
+                                         xtol=float(sp["xtol"]), gtol=float(sp["gtol"]),
+                                         max_nfev=int(sp["max_evaluations"]))
+            nit += int(sol.nfev)
+            z = np.clip(full(sol.x), lo, hi)
+            prob.strict = False
+            e = prob.eq(z)
+            c = prob.ineq(z)
+            prob.strict = True
+            viol = max(float(np.max(np.abs(e))), float(np.max(-c, initial=0.0)))
+            mu = mu + rho * e
+            nu = np.maximum(0.0, nu - rho * c)
+            if viol < tol:
+                status, message = 0, "converged"
+                break
+            if viol > 0.25 * last:
+                rho *= 10.0
+            last = viol
+        else:
+            if sol.status > 0 and viol < float(sp["polish_from_n"]):
+                # the subproblem is stationary and nearly feasible: the Newton polish
+                # finishes the equalities (success is then judged on the final residual)
+                status, message = 1, f"stopped at a violation of {viol:.1e} N"
+        prob.strict = False
+        return z, _Summary(status, message, nit, (mu, nu, rho))
 
     def _polish(self, prob: _Problem, z: np.ndarray, lo, hi) -> np.ndarray:
         """Minimum-norm Newton steps on the reduced equalities ``F_P = 0`` over the outer
@@ -753,19 +903,34 @@ class Fitter:
         movable = (z > lo + margin) & (z < hi - margin)
         best = z
         best_norm = np.max(np.abs(prob.eq(z)))
-        for _ in range(int(self.params["solver"]["polish_iterations"])):
-            if best_norm < 1e-13:
-                break
-            jac = prob.eq_jac(best)[:, movable]
-            step = np.linalg.lstsq(jac, -prob.eq(best), rcond=None)[0]
-            trial = best.copy()
-            trial[movable] += step
-            if np.any(trial < lo) or np.any(trial > hi):
-                break
-            norm = np.max(np.abs(prob.eq(trial)))
-            if not norm < best_norm:
-                break
-            best, best_norm = trial, norm
+        if not prob.last_ok:
+            return z
+        prob.strict = True
+        try:
+            for _ in range(int(self.params["solver"]["polish_iterations"])):
+                if best_norm < 1e-13:
+                    break
+                jac, res = prob.eq_jac(best), prob.eq(best)
+                free, target = movable.copy(), best.copy()
+                for _ in range(5):   # a variable the step pushes through a bound stays on it
+                    trial = target.copy()
+                    rhs = -res - jac[:, ~free] @ (target[~free] - best[~free])
+                    trial[free] = best[free] + np.linalg.lstsq(jac[:, free], rhs,
+                                                               rcond=None)[0]
+                    out = free & ((trial < lo) | (trial > hi))
+                    if not out.any():
+                        break
+                    target[out] = np.clip(trial[out], lo[out], hi[out])
+                    free &= ~out
+                trial = np.clip(trial, lo, hi)
+                norm = np.max(np.abs(prob.eq(trial)))
+                if not norm < best_norm:
+                    break
+                best, best_norm = trial, norm
+        except _InnerFailure:
+            pass
+        finally:
+            prob.strict = False
         prob._eval(best)
         return best
 
@@ -783,15 +948,15 @@ class Fitter:
         ineq = prob.ineq(z)
         tol = self.params["equilibrium"]["relative_tolerance"]
         problems = []
-        if sol.status != 0:
-            problems.append(f"SLSQP: {sol.message}")
-        if prob.inner_failed and not rel <= tol:
+        if sol.status not in (0, 1):
+            problems.append(f"optimiser: {sol.message}")
+        if not prob.last_ok:
             problems.append("inner equilibrium solve did not converge")
         if not rel <= tol:
             problems.append(f"relative equilibrium residual {rel:.2e} > {tol:.0e}")
         if np.min(ineq) < -1e-6:
-            problems.append("node ordering/sag/bone-range constraint violated by "
-                            f"{-np.min(ineq):.2e} (mm, mm^2 or 10 mrad)")
+            problems.append("node ordering/sag constraint violated by "
+                            f"{-np.min(ineq):.2e} (mm or mm^2)")
         if bad:
             problems.append(f"implausible bony pose: {', '.join(bad)}")
         success = not problems
@@ -802,4 +967,4 @@ class Fitter:
             relative_residual=rel, cost_name=prob.cost_name, cost=cost,
             iterations=int(sol.nit), solve_time_s=elapsed, force=a,
             arc_fraction=s / prob.length, node_contour_max_m=node_dist, bones=bones,
-            plausible=not bad, implausible=bad)
+            plausible=not bad, implausible=bad, multipliers=sol.multipliers)

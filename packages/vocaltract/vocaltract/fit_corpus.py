@@ -255,8 +255,9 @@ def _fit_chain(task) -> int:
             row = {"success": False, "message": f"{type(exc).__name__}: {exc}"[:300]}
             res = None
         _W["queue"].put((int(i), row))
-        warm = res if (res is not None and res.success) else None
-    return len(indices)
+        if res is not None and res.success:
+            warm = res                  # a failed frame is skipped: the next starts from
+    return len(indices)                 # the last success of the sentence
 
 
 def plan_chains(table: FitsTable, frames: range) -> list[tuple[list[int], dict | None]]:
@@ -330,7 +331,7 @@ def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
                 "git_commit": git_commit(), "date": _now(),
                 "python": platform.python_version(), "numpy": np.__version__,
                 "frame_ranges": [f"{rng.start}:{rng.stop}"],
-                "warm_start": "previous frame of the same sentence if it succeeded, else cold"}
+                "warm_start": "last successful frame of the same sentence, else cold"}
         table = FitsTable.empty(n, model.ndof, model.fibre_names, BONE_DOFS, model.kernel.ij,
                                 len(model.geometry.upper_surface), corpus.sentence,
                                 corpus.times, prov)
