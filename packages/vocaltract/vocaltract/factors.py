@@ -28,7 +28,7 @@ commands, with scores ``R v_j`` and ``SD_j = S_j / sqrt(n - 1)``; their share is
 add up to the "together" figure (paper: 15.8 % + 40.5 % ~ 57 %).
 
 Naming the tongue PCs (:func:`identify_tongue_commands`): each of the three PCs is applied
-at -2 and +2 SD from the mean lambda (static equilibria) and the displacement of each
+at -1 and +1 SD from the mean lambda (static equilibria) and the displacement of each
 landmark coordinate the paper names the command for is measured: tongue dorsum =
 vertical TD (arching/flattening), tongue tip = vertical TT (raising/lowering), tongue body =
 horizontal TB (front/back). ``share[j, c]`` is PC j's part of the total motion of command
@@ -70,8 +70,9 @@ PREDICTORS = {"jaw_rotation": ("jaw_rotation", -1.0), "jaw_protrusion": ("jaw_x0
 TONGUE_COMMANDS = ("tongue_dorsum", "tongue_tip", "tongue_body")
 TONGUE_COORDINATE = {"tongue_dorsum": ("TD", 1), "tongue_tip": ("TT", 1),
                      "tongue_body": ("TB", 0)}
-#: Amplitude (SD) at which the tongue PCs are applied to name them.
-IDENTIFY_AMPLITUDE_SD = 2.0
+#: Amplitude (SD) at which the tongue PCs are applied to name them: small enough that
+#: every equilibrium exists (at 2 SD the first PC of the fitted corpus has none on one side).
+IDENTIFY_AMPLITUDE_SD = 1.0
 #: The paper's variance fractions (Sec. II A).
 PAPER_VARIANCE = {"jaw_larynx": 0.158, "tongue": 0.405, "together": 0.57}
 
@@ -168,7 +169,7 @@ def identify_tongue_commands(effects: np.ndarray) -> tuple[tuple[int, ...], np.n
 
     ``effects`` (3, 3): ``effects[j, c]`` is the signed displacement (m) of the coordinate
     that names tongue command ``c`` (:data:`TONGUE_COMMANDS` order: TD y, TT y, TB x) when
-    PC ``j`` goes from -2 to +2 SD. Returns ``(pc_of_command, sign)``: for each command the
+    PC ``j`` goes from -1 to +1 SD. Returns ``(pc_of_command, sign)``: for each command the
     index of its PC and the sign (+1/-1) making the named coordinate increase. The rule:
     ``share[j, c] = |effects[j, c]| / sum_j' |effects[j', c]|``, and the permutation
     maximising ``prod_c share[pc(c), c]``.
@@ -392,7 +393,7 @@ def derive_basis(model, lambdas: np.ndarray, q: np.ndarray, q_guess: np.ndarray 
     q0 = np.mean(q, axis=0) if q_guess is None else q_guess
     say("mean posture (static equilibrium at the mean lambda)")
     q_mean, _, _ = static_posture(model, fa.mean, q0)
-    say("naming the tongue principal components (+-2 SD equilibria)")
+    say("naming the tongue principal components (+-1 SD equilibria)")
     eff = tongue_effects(model, fa.mean, fa.pc_directions, fa.pc_sd, q_mean)
     pc_of, signs = identify_tongue_commands(eff)
     tongue_dirs = np.array([signs[c] * fa.pc_directions[pc_of[c]] for c in range(3)])
@@ -411,7 +412,7 @@ def derive_basis(model, lambdas: np.ndarray, q: np.ndarray, q_guess: np.ndarray 
                   "vocaltract.factors: regression of lambda on jaw opening (-alpha_j, rad), "
                   "jaw protrusion (x0, m) and larynx height (m) -> direction = normalised "
                   "coefficient vector, score = |B_k| (x_k - mean), SD = |B_k| std(x_k); PCA of "
-                  "the residual -> first 3 PCs named by their +-2 SD effect on TD y, TT y, "
+                  "the residual -> first 3 PCs named by their +-1 SD effect on TD y, TT y, "
                   "TB x; cocontraction: " + method + "; full_cocontraction_m = distance at "
                   "which the first fibre's static force reaches f_max",
         "signs": "jaw_rotation + = opening; jaw_protrusion + = forward; larynx_height + = up;"

@@ -22,6 +22,9 @@ from .geometry import DEFAULT_MODEL_PATH, load_geometry
 from .paths import read_yaml
 
 #: Names of the bony degrees of freedom, in Q order after the free tongue nodes.
+#: Simulated time (s) of the settling fallback of :meth:`Model.equilibrium`: several times
+#: the slowest decay time of the posture modes (~ 0.15 s, ``vocaltract stability``).
+SETTLE_S = 1.5
 BONE_DOFS = ("jaw_x0", "jaw_rotation", "hyoid_x", "hyoid_y", "hyoid_angle", "larynx_height")
 _ANGLE_DOFS = ("jaw_rotation", "hyoid_angle")
 #: Typical magnitudes of the Newton unknowns (finite-difference steps of the Newton matrix).
@@ -359,13 +362,22 @@ class Model:
         """Static equilibrium configuration for ``lambdas`` (n_fibres,) m.
 
         Solves ``G(Q) - J_l^T f_m + J^T f_c = 0`` with scipy's MINPACK ``hybr`` from ``q0``
-        (default: rest). Raises :class:`DivergenceError` if it does not converge.
+        (default: rest); if that stalls, from where the dynamics settle in ``SETTLE_S``
+        with the lambdas held. Raises :class:`DivergenceError` if it does not converge.
         """
         lambdas = np.asarray(lambdas, float)
         q0 = self._q_rest if q0 is None else np.asarray(q0, float)
         sol = optimize.root(lambda q: self.static_forces(q, lambdas), q0, method="hybr",
                             tol=tol)
         resid = np.max(np.abs(self.static_forces(sol.x, lambdas)))
+        if not sol.success and resid > 1e-6:
+            # far from q0 (or with several equilibria) hybr can stall; the damped dynamics
+            # with the lambdas held settle on a stable equilibrium, which hybr then refines
+            q1 = self.simulate(lambda t: lambdas, SETTLE_S, state=self.state_from(q0),
+                               record_every=int(round(SETTLE_S / self.dt))).final.y[:self.ndof]
+            sol = optimize.root(lambda q: self.static_forces(q, lambdas), q1, method="hybr",
+                                tol=tol)
+            resid = np.max(np.abs(self.static_forces(sol.x, lambdas)))
         if not sol.success and resid > 1e-6:
             raise DivergenceError(f"static equilibrium not found: {sol.message} "
                                   f"(max residual {resid:.3e} N)")
