@@ -31,8 +31,13 @@ message stamp is not used):
   wall time (0 = no time-out), then the last Commands message is in force again (if one
   was ever accepted; otherwise the last raw lambda stays). A message is rejected if its
   fibre names are not the model's fibres, each once (any order), if the lengths differ,
-  if a value is not finite or if a value lies outside [LAMBDA_MIN_RATIO, LAMBDA_MAX_RATIO]
-  x the fibre's rest length.
+  if a value is not finite or if a value lies outside the accepted range: at most
+  LAMBDA_MAX_RATIO x the fibre's rest length (slack up to twice its rest length) and at least
+  LAMBDA_SATURATED_RATIO x its rest length minus its saturating activation ln(1 + f_max /
+  rho) / c (below that the force is f_max at every length down to half the rest length;
+  short fibres need negative lambdas to reach f_max). The lambdas the commands give are
+  clipped into that range instead (at rest, the force of a fibre between 0.5 and 2 rest
+  lengths is the same as on the range's edge).
 
 Every rejection is a throttled warning and the previous input stays in force. Before the
 first accepted message (and after a reset) the input is the start configuration's lambda:
@@ -98,8 +103,9 @@ from vocaltract_ros.spin import spin_node
 FRAME_ID = 'vocaltract'
 #: Start configurations known to the node.
 START_CONFIGURATIONS = ('rest', 'neutral')
-#: Accepted lambda range, as multiples of each fibre's rest length [1].
-LAMBDA_MIN_RATIO, LAMBDA_MAX_RATIO = 0.2, 2.0
+#: Accepted lambda range [1]: at most LAMBDA_MAX_RATIO x the rest length, at least
+#: LAMBDA_SATURATED_RATIO x the rest length minus the saturating activation (module doc).
+LAMBDA_SATURATED_RATIO, LAMBDA_MAX_RATIO = 0.5, 2.0
 #: Largest accepted |command| of a Commands message [SD units]; cocontraction must lie in
 #: [0, 1] [fraction].
 MAX_COMMAND_SD = 6.0
@@ -297,6 +303,10 @@ class Simulator(Node):
             self._check_parameters()
             model = self._model
             self._rest_lengths = model.rest_lengths()
+            k = model.kernel
+            saturating = np.log1p(k.f_max / k.rho) / k.c          # activation at f_max [m]
+            self._lambda_range = (LAMBDA_SATURATED_RATIO * self._rest_lengths - saturating,
+                                  LAMBDA_MAX_RATIO * self._rest_lengths)
             self._fibre_names = list(model.fibre_names)
             self._basis, self._basis_problem = self._load_basis()
             self._start_state, self._initial_lambda = self._start_configuration()
@@ -455,10 +465,9 @@ class Simulator(Node):
             basis = load_basis(path).in_order(self._fibre_names)
         except ConfigError as err:
             return None, str(err)
-        low, high = LAMBDA_MIN_RATIO * self._rest_lengths, LAMBDA_MAX_RATIO * self._rest_lengths
-        if np.any(basis.mean < low) or np.any(basis.mean > high):
-            return None, (f'command basis {path}: its mean lambda lies outside '
-                          f'[{LAMBDA_MIN_RATIO:g}, {LAMBDA_MAX_RATIO:g}] x the rest lengths')
+        why = self._outside_bounds(basis.mean)
+        if why:
+            return None, f'command basis {path}: its mean lambda is out of range: {why}'
         return basis, ''
 
     def _start_configuration(self):
@@ -524,14 +533,15 @@ class Simulator(Node):
 
     def _outside_bounds(self, lam):
         """Why ``lam`` is outside the accepted lambda range, or ''."""
-        low, high = LAMBDA_MIN_RATIO * self._rest_lengths, LAMBDA_MAX_RATIO * self._rest_lengths
+        low, high = self._lambda_range
         outside = np.flatnonzero((lam < low) | (lam > high))
         if not outside.size:
             return ''
         i = outside[0]
-        return (f'{self._fibre_names[i]} = {lam[i]:.6g} m is outside '
-                f'[{LAMBDA_MIN_RATIO:g}, {LAMBDA_MAX_RATIO:g}] x its rest length '
-                f'{self._rest_lengths[i]:.6g} m')
+        return (f'{self._fibre_names[i]} = {lam[i]:.6g} m is outside [{low[i]:.6g}, '
+                f'{high[i]:.6g}] m ({LAMBDA_SATURATED_RATIO:g} x its rest length '
+                f'{self._rest_lengths[i]:.6g} m minus its saturating activation, '
+                f'{LAMBDA_MAX_RATIO:g} x its rest length)')
 
     def _on_lambda(self, msg):
         names, values = list(msg.fibre_names), np.asarray(msg.lambda_m, float)
@@ -579,11 +589,9 @@ class Simulator(Node):
         if not 0.0 <= a[-1] <= 1.0:
             self._reject_commands(f'cocontraction = {a[-1]:g} outside [0, 1]')
             return
-        lam = self._basis.to_lambda(a)
-        why = self._outside_bounds(lam)
-        if why:
-            self._reject_commands(f'the commands give {why}')
-            return
+        # outside the accepted range a static fibre's force is the same as on its edge at
+        # every length from 0.5 to 2 rest lengths (module doc), so commands are clipped
+        lam = np.clip(self._basis.to_lambda(a), *self._lambda_range)
         with self._lock:
             self._commands_lambda = lam
             self._stats['commands_accepted'] += 1

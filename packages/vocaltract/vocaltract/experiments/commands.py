@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..commands import COMMANDS
+from ..errors import DivergenceError
 from .common import (LANDMARKS, Context, amplitudes, posture_by_continuation, q_of,
                      static_posture, tracing)
 
@@ -51,15 +52,25 @@ def postures(ctx: Context) -> dict:
     for command in progress(FIG5_ORDER, ctx, "Fig. 5 postures"):
         out[command] = {0.0: (tracing(model, neutral), model.bones(neutral))}
         for a in (-amp, amp):
-            state = posture_by_continuation(model, basis, amplitudes(command, a, kappa), q0)
+            try:
+                state = posture_by_continuation(model, basis, amplitudes(command, a, kappa),
+                                                q0)
+            except DivergenceError:          # no equilibrium reached: drawn as missing
+                out[command][a] = None
+                continue
             out[command][a] = (tracing(model, state), model.bones(state))
     return out
 
 
 def summarise(posture_set: dict, amp: float) -> dict:
-    """Displacements from neutral (m, rad) at -A and +A and the +/- cosines per point."""
+    """Displacements from neutral (m, rad) at -A and +A and the +/- cosines per point
+    (``{"missing": [...]}`` for a command without an equilibrium at -A or +A)."""
     res = {}
     for command, by_a in posture_set.items():
+        missing = [a for a in (-amp, amp) if by_a[a] is None]
+        if missing:
+            res[command] = {"missing": [f"{a:+g} SD" for a in missing]}
+            continue
         p0, b0 = _points(by_a[0.0][0]), by_a[0.0][1]
         entry = {"displacement_m": {}, "opposition_cosine": {}, "bone_dofs": {}}
         for name in POINTS:
@@ -84,6 +95,10 @@ def plot(posture_set: dict, amp: float, path, palate: np.ndarray) -> None:
     for ax, command in zip(axes.ravel(), FIG5_ORDER):
         ax.plot(*(100 * palate).T, color="0.5", lw=1.2)
         for a, style in styles.items():
+            if posture_set[command][a] is None:
+                ax.text(0.02, 0.95 if a < 0 else 0.88, f"{a:+g} SD: no equilibrium",
+                        transform=ax.transAxes, color=style["color"], fontsize=8)
+                continue
             tr = posture_set[command][a][0]
             lw = 1.6 if a == 0.0 else 1.2
             label = f"{a:+g} SD" if a else "neutral"
@@ -93,6 +108,8 @@ def plot(posture_set: dict, amp: float, path, palate: np.ndarray) -> None:
             ax.plot(*(100 * tr["larynx"]), "s", ms=4, color=style["color"])
         p0 = _points(posture_set[command][0.0][0])
         for a in (-amp, amp):
+            if posture_set[command][a] is None:
+                continue
             pa = _points(posture_set[command][a][0])
             for name in POINTS:
                 d = pa[name] - p0[name]
@@ -132,6 +149,13 @@ def run(ctx: Context) -> dict:
              "ours": f"{1e3 * lar_hyoid_dy:.2f} mm vs {1e3 * lar_tongue:.2f} mm",
              "difference": None, "unit": "", "note": "qualitative (Fig. 5 has no numbers)"}]
     for command in COMMANDS:
+        if "missing" in summary[command]:
+            rows.append({"quantity": f"{command}: static equilibrium at -{amp:g} / +{amp:g} "
+                         "SD", "paper": "(figure only)", "ours": "none reached at " +
+                         ", ".join(summary[command]["missing"]), "difference": None,
+                         "unit": "", "note": "the forward model's Newton iteration breaks "
+                         "down (see the fitted corpus' limits, data/fits/README.md)"})
+            continue
         main = {"jaw_rotation": "MN", "jaw_protrusion": "MN", "larynx_height": "larynx",
                 "tongue_dorsum": "TD", "tongue_tip": "TT", "tongue_body": "TB"}[command]
         d = summary[command]["displacement_m"][main]

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..commands import COMMANDS, CommandBasis
+from ..errors import DivergenceError
 from .common import (Context, amplitudes, angle_between, comparison, posture_by_continuation,
                      progress, q_of, static_posture)
 
@@ -31,12 +32,18 @@ def lambda_angles(a: CommandBasis, b: CommandBasis) -> dict:
 
 
 def motion_vectors(model, basis: CommandBasis, amp: float, nodes, bar=None) -> dict:
-    """Displacement (2,) m of each node from -amp to +amp SD of each command (statics)."""
+    """Displacement (2,) m of each node from -amp to +amp SD of each command (statics);
+    ``None`` for a command without an equilibrium at one of the two amplitudes."""
     q0 = q_of(model, static_posture(model, basis, amplitudes()))
     out = {}
     for c in (COMMANDS if bar is None else bar(COMMANDS)):
-        lp = model.landmarks(posture_by_continuation(model, basis, amplitudes(c, amp), q0))
-        lm = model.landmarks(posture_by_continuation(model, basis, amplitudes(c, -amp), q0))
+        try:
+            lp = model.landmarks(posture_by_continuation(model, basis, amplitudes(c, amp), q0))
+            lm = model.landmarks(posture_by_continuation(model, basis, amplitudes(c, -amp),
+                                                         q0))
+        except DivergenceError:
+            out[c] = None
+            continue
         out[c] = {n: np.asarray(lp[n]) - np.asarray(lm[n]) for n in nodes}
     return out
 
@@ -52,7 +59,8 @@ def plot(angles: dict, motion_angles: dict, path) -> None:
     nodes = list(next(iter(motion_angles.values())))
     width = 0.8 / len(nodes)
     for j, n in enumerate(nodes):
-        axes[1].bar(x + (j - 1) * width, [motion_angles[c][n] for c in COMMANDS], width,
+        axes[1].bar(x + (j - 1) * width, [motion_angles[c][n] if c in motion_angles
+                                          else np.nan for c in COMMANDS], width,
                     label=n)
     axes[1].axhline(18, color="tab:blue", label="paper mean 18 deg")
     axes[1].set_ylabel("angle between motion directions (deg)")
@@ -76,8 +84,10 @@ def run(ctx: Context) -> dict:
                         bar=lambda s: progress(s, ctx, "costs: cocontraction basis"))
     mb = motion_vectors(ctx.model, other, amp, nodes,
                         bar=lambda s: progress(s, ctx, "costs: force basis"))
-    motion_angles = {c: {n: angle_between(ma[c][n], mb[c][n]) for n in nodes} for c in COMMANDS}
-    all_motion = [v for c in COMMANDS for v in motion_angles[c].values()]
+    reached = [c for c in COMMANDS if ma[c] is not None and mb[c] is not None]
+    motion_angles = {c: {n: angle_between(ma[c][n], mb[c][n]) for n in nodes} for c in reached}
+    all_motion = [v for c in reached for v in motion_angles[c].values()]
+    missing = [c for c in COMMANDS if c not in reached]
     vals = list(angles.values())
     fig = ctx.out / "costs_angles.png"
     plot(angles, motion_angles, fig)
@@ -91,7 +101,9 @@ def run(ctx: Context) -> dict:
             comparison(f"angle between {'/'.join(nodes)} motion directions (-{amp:g} to "
                        f"+{amp:g} SD), mean", float(cfg["published_motion_angle_mean_deg"]),
                        float(np.mean(all_motion)), "deg",
-                       f"{len(all_motion)} command-node pairs")]
+                       f"{len(all_motion)} command-node pairs" + (
+                           f"; no equilibrium at -+{amp:g} SD of {', '.join(missing)} in "
+                           "one of the bases, left out" if missing else ""))]
     return {"figures": [str(fig)],
             "results": {"lambda_angle_deg": angles, "motion_angle_deg": motion_angles,
                         "motion_m": {"cocontraction": ma, "force": mb},

@@ -519,9 +519,15 @@ def run(ctx: Context) -> dict:
                 record_every=n_settle).final
         skey = (trial["command"], kappa)
         if skey not in signs:
-            signs[skey] = static_signs(model, basis, trial["command"],
-                                       float(min(cfg["amplitudes_sd"])), kappa,
-                                       q_of(model, starts[kappa]))
+            try:
+                signs[skey] = static_signs(model, basis, trial["command"],
+                                           float(min(cfg["amplitudes_sd"])), kappa,
+                                           q_of(model, starts[kappa]))
+            except DivergenceError as exc:
+                signs[skey] = f"no static equilibrium: {exc}"
+        if isinstance(signs[skey], str):
+            failed.append({"trial": trial["name"], "error": signs[skey]})
+            continue
         try:
             rec = run_in_core(model, basis, trial, cfg, starts[kappa], q_neutral)
         except DivergenceError as exc:
@@ -549,7 +555,8 @@ def run(ctx: Context) -> dict:
                            "numbers": "; ".join(f"{f['trial']}: {f['error']}" for f in failed)})
     out = {"trials": results, "failed_trials": failed, "lags_averaged_deg": table,
            "checks": check_rows,
-           "static_signs": {f"{c}@{k:g}": s for (c, k), s in signs.items()}}
+           "static_signs": {f"{c}@{k:g}": s for (c, k), s in signs.items()
+                            if not isinstance(s, str)}}
     if bag_trials:
         bag_results, replays, not_replayable, max_pos, bag_failed = [], [], [], 0.0, []
         for bt in progress(bag_trials, ctx, "Sec. II D trials (bag)"):
@@ -557,6 +564,10 @@ def run(ctx: Context) -> dict:
             skey = (bt["command"], kappa)
             trial = {k: bt[k] for k in ("command", "frequency_hz", "amplitude_sd",
                                         "cocontraction", "trajectory", "name")}
+            if not isinstance(signs.get(skey), dict):
+                bag_failed.append({"trial": trial["name"], "error": str(
+                    signs.get(skey, "no in-core run of this command and cocontraction"))})
+                continue
             try:
                 rec = record_from_bag(model, basis, Path(bag_root) / bt["bag"], bt, q_neutral)
                 analysis = analyse(rec, float(bt["frequency_hz"]), cfg, signs[skey])
