@@ -21,8 +21,9 @@ contour:
   # fitted edge (chord sag) [m]. Without it the 8 nodes of the 6 x 8 mesh, spaced evenly,
   # leave the contour points up to ~4 mm from the surface (median 1.8 mm on the corpus);
   # with the nodes placed well, < 0.9 mm is reachable on every corpus frame tried.
-  # Disabled (null): as a hard constraint (0.8 mm) SLSQP stopped without converging on the
-  # corpus frames tried, so the reported contour distances include the chord sag.
+  # Disabled (null): as a hard constraint (0.8 mm) the earlier SLSQP fitter stopped without
+  # converging on the corpus frames tried; not yet tried with the augmented Lagrangian, so
+  # the reported contour distances include the chord sag.
   max_sag_m: null
 
 equilibrium:

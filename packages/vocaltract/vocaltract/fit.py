@@ -437,8 +437,6 @@ class _Problem:
         self.p_unit = np.where(np.isin(self.P, fitter.angle_dofs), 0.02, 2e-3)
         self.inner_tol = float(p["equilibrium"]["inner_tolerance_n"])
         self.inner_iter = int(p["equilibrium"]["inner_max_iterations"])
-        self.n_inner = 0
-        self.n_jacobians = 0
         self.last_ok = True            # the inner solve of the last evaluation converged
         self.strict = False            # raise _InnerFailure instead of going on
         self._lu = None
@@ -480,7 +478,6 @@ class _Problem:
 
     def _jacobian(self, q, a):
         g, kq = _equilibrium_and_jacobian(self.k, q, a, self.all, self.steps)
-        self.n_jacobians += 1
         try:
             self._lu = linalg.lu_factor(kq[np.ix_(self.I, self.I)], check_finite=False)
         except (ValueError, linalg.LinAlgError):
@@ -551,7 +548,6 @@ class _Problem:
         last = np.inf
         for _ in range(self.inner_iter):
             g = _equilibrium(self.k, q, a)
-            self.n_inner += 1
             res = np.max(np.abs(g[I]))
             if res < self.inner_tol:
                 return True
@@ -628,7 +624,7 @@ class _Problem:
         for i in range(self.nu - 1):
             a_, b_ = x[i], x[i + 1]
             e = b_ - a_
-            n2 = max(e @ e, 1e-12)               # SLSQP may probe coincident nodes
+            n2 = max(e @ e, 1e-12)               # the optimiser may probe coincident nodes
             for m, t in enumerate(SAG_SAMPLES):
                 sig = s[i] + t * (s[i + 1] - s[i])
                 xp = self.spline(sig * _MM) / _MM
@@ -708,7 +704,7 @@ class Fitter:
         sigma = float(np.median(k.f_max[has] / csa[has]))
         self.force_weight = np.where(has, csa, k.f_max / sigma)             # m^2
         # optimiser units of the costs: (10 mm)^2 and sigma^2 (cost ~ 1 at typical fits;
-        # SLSQP stalls with the cost a thousand times larger than the constraints)
+        # an optimiser stalls with the cost a thousand times larger than the constraints)
         self.cost_unit = {"cocontraction": 1e-4, "force": sigma ** 2}
         pl = self.params["plausible"]
         rest = {n: self.q_rest[k.ij + i] for i, n in enumerate(BONE_DOFS)}
