@@ -809,7 +809,8 @@ class Fitter:
 
     def _optimise(self, prob: _Problem, z: np.ndarray, lo, hi, start=None):
         """Augmented-Lagrangian minimisation of the cost subject to ``F_P = 0`` and the
-        gap/sag inequalities ``c >= 0``, within the bounds.
+        gap/sag inequalities ``c >= 0``, within the bounds. ``start``: the multipliers and
+        penalty ``(mu, nu, rho)`` of the previous frame's fit (warm start), or None.
 
         Each subproblem minimises ``|r_cost|^2 + rho |F_P + mu / rho|^2 +
         rho |max(0, nu / rho - c)|^2`` (Powell-Hestenes-Rockafellar), a sum of squares, with

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..commands import ALL_COMMANDS, COMMANDS
 from ..errors import DivergenceError
-from .common import LANDMARKS, Context, comparison, progress, q_of
+from .common import LANDMARKS, Context, comparison, progress, q_of, save_figure
 
 #: Panel order of Fig. 7 (as Fig. 5).
 FIG7_ORDER = ("jaw_protrusion", "jaw_rotation", "larynx_height", "tongue_dorsum",
@@ -105,10 +105,7 @@ def plot(data: dict, path) -> None:
         ax.set_xlabel("x (cm)")
     for ax in axes[:, 0]:
         ax.set_ylabel("y (cm)")
-    fig.suptitle("Fig. 7: each command from different initial configurations")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, "Fig. 7: each command from different initial configurations")
 
 
 def run(ctx: Context) -> dict:

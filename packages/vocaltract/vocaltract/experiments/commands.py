@@ -25,7 +25,7 @@ import numpy as np
 from ..commands import COMMANDS
 from ..errors import DivergenceError
 from .common import (LANDMARKS, Context, amplitudes, posture_by_continuation, q_of,
-                     static_posture, tracing)
+                     save_figure, static_posture, tracing)
 
 #: Panel order of Fig. 5 (rows of two).
 FIG5_ORDER = ("jaw_protrusion", "jaw_rotation", "larynx_height", "tongue_dorsum",
@@ -125,10 +125,7 @@ def plot(posture_set: dict, amp: float, path, palate: np.ndarray) -> None:
         ax.set_xlabel("x (cm)")
     for ax in axes[:, 0]:
         ax.set_ylabel("y (cm)")
-    fig.suptitle(f"Fig. 5: each command at -{amp:g}, 0, +{amp:g} SD (static equilibrium)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, f"Fig. 5: each command at -{amp:g}, 0, +{amp:g} SD (static equilibrium)")
 
 
 def run(ctx: Context) -> dict:

@@ -158,6 +158,16 @@ def tracing(model, state) -> dict:
             "landmarks": {n: np.asarray(lm[n], float) for n in LANDMARKS}}
 
 
+def save_figure(fig, path, title: str | None = None) -> None:
+    """Finish an experiment figure: optional suptitle, tight layout, PNG at 110 dpi, close."""
+    from ..plotting import plt
+    if title is not None:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def angle_between(u: np.ndarray, v: np.ndarray) -> float:
     """Angle (deg, 0..180) between two vectors of any dimension."""
     u, v = np.asarray(u, float), np.asarray(v, float)

@@ -20,7 +20,7 @@ import numpy as np
 from ..commands import COMMANDS, CommandBasis
 from ..errors import DivergenceError
 from .common import (Context, amplitudes, angle_between, comparison, posture_by_continuation,
-                     progress, q_of, static_posture)
+                     progress, q_of, save_figure, static_posture)
 
 
 def lambda_angles(a: CommandBasis, b: CommandBasis) -> dict:
@@ -68,10 +68,7 @@ def plot(angles: dict, motion_angles: dict, path) -> None:
         ax.set_xticks(x, [c.replace("_", "\n") for c in COMMANDS], fontsize=8)
         ax.legend(fontsize=8)
         ax.grid(True, axis="y", lw=0.3)
-    fig.suptitle("Sec. II A: commands of the cocontraction cost (eq. 3) vs the force cost")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, "Sec. II A: commands of the cocontraction cost (eq. 3) vs the force cost")
 
 
 def run(ctx: Context) -> dict:

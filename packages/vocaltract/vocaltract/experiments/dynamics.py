@@ -51,7 +51,7 @@ from ..errors import DivergenceError
 from ..spectral import fundamental, wrap_phase
 from ..trajectory import load_trajectory
 from .common import (LANDMARKS, Context, amplitudes, comparison, jaw_frame, progress, q_of,
-                     relative_to_jaw, static_posture)
+                     relative_to_jaw, save_figure, static_posture)
 
 JAW_COMMANDS = ("jaw_rotation", "jaw_protrusion")
 TONGUE_NODES = ("TT", "TB", "TD")
@@ -406,9 +406,7 @@ def plot_fig8(rec: dict, trial: dict, cfg: dict, key: str, path) -> None:
         ax.grid(True, lw=0.3)
     axes[0].set_title(f"Fig. 8: fundamental Fourier components, {trial['name']}")
     axes[1].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_fig9(table: dict, path) -> None:
@@ -439,10 +437,7 @@ def plot_fig9(table: dict, path) -> None:
         ax.set_title(command.replace("_", " "))
         ax.grid(True, lw=0.3)
         ax.legend(fontsize=7, ncol=2)
-    fig.suptitle("Fig. 9: averaged phase lags")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, "Fig. 9: averaged phase lags")
 
 
 def plot_fig10(recs: dict, trial: dict, path, t_end: float | None = None) -> None:
@@ -468,9 +463,7 @@ def plot_fig10(recs: dict, trial: dict, path, t_end: float | None = None) -> Non
     axes[1].set_xlabel("time (s)")
     axes[0].set_title(f"Fig. 10: {trial['command'].replace('_', ' ')}, "
                       f"{trial['amplitude_sd']:g} SD, {trial['frequency_hz']:g} Hz")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 # ----------------------------------------------------------------------------- run

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import Context, comparison
+from .common import Context, comparison, save_figure
 
 
 def cumulative_variance(lambdas: np.ndarray) -> np.ndarray:
@@ -72,10 +72,7 @@ def plot(per_muscle: dict, threshold: float, path) -> None:
         ax.set_ylabel("cumulative variance (%)")
     for ax in axes[-1]:
         ax.set_xlabel("principal component")
-    fig.suptitle("Fig. 6: PCA of each muscle's macro-fibre lambdas over the fitted corpus")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, "Fig. 6: PCA of each muscle's macro-fibre lambdas over the fitted corpus")
 
 
 def run(ctx: Context) -> dict:
