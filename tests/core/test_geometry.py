@@ -4,9 +4,12 @@ import json
 
 import numpy as np
 import pytest
+import yaml
 
 from vocaltract import maeda
+from vocaltract.errors import ConfigError
 from vocaltract.geometry import load_geometry
+from vocaltract.paths import CONFIG_DIR
 from vocaltract.plotting import fibre_polyline, geometry_summary, plot_geometry
 
 RESOLUTIONS = [(6, 8), (12, 16), (24, 32)]
@@ -102,6 +105,32 @@ def test_fibre_parameters_split_table_one(paper_mesh):
     tongue = np.isin(g.fibre_muscles, ["GG", "HG", "SG", "MH", "SL", "IL", "VE"])
     np.testing.assert_array_equal(g.fibre_fast, tongue)
     assert np.all(g.fibre_rho <= 0.25 * g.fibre_f_max + 0.1)  # rho ~ 25 % of f_max
+
+
+def test_series_compartments_carry_the_whole_muscle(paper_mesh):
+    """SL and IL are chains of consecutive segments: the force a chain transmits is the
+    force of each segment, so each must be able to carry Table I's f_max of the muscle."""
+    g = paper_mesh
+    for muscle, f_max, rho, csa in (("SL", 14.3, 2.86, 65e-6), ("IL", 19.4, 3.88, 88e-6)):
+        idx = [i for i, m in enumerate(g.fibre_muscles) if m == muscle]
+        for i, j in zip(idx, idx[1:]):                 # chained end to end
+            assert g.fibres[i].points[-1].node == g.fibres[j].points[0].node
+        np.testing.assert_allclose(g.fibre_f_max[idx], f_max)
+        np.testing.assert_allclose(g.fibre_rho[idx], rho)
+        np.testing.assert_allclose(g.fibre_csa[idx], csa)
+    mh = np.array(g.fibre_muscles) == "MH"                 # side by side: shares add up
+    assert g.fibre_f_max[mh].sum() == pytest.approx(40.9)
+    assert g.fibre_k_p[mh].sum() == pytest.approx(32.2)
+
+
+def test_series_compartments_must_be_chained(tmp_path):
+    """Declaring a fan (GG) as series compartments is a configuration error."""
+    table = yaml.safe_load((CONFIG_DIR / "muscles.yaml").read_text())
+    table["muscles"]["GG"]["compartments"] = "series"
+    path = tmp_path / "muscles.yaml"
+    path.write_text(yaml.safe_dump(table))
+    with pytest.raises(ConfigError, match="not chained"):
+        load_geometry(6, 8, muscles_path=path)
 
 
 def test_attachments(geometry):

@@ -27,9 +27,13 @@ Plane-strain width. The 2-D continuum needs a transverse thickness; it is taken 
 Macro-fibres (Sec. I D, Figs. 3-4). A fibre is a chain of straight segments through tongue nodes
 and bone-fixed points; its length is the sum of its segment lengths. Tongue points are given in
 normalised mesh coordinates (u, v) and snapped to the nearest node, so every resolution gets the
-same paths. Per-fibre muscle parameters split Table I equally among a muscle's fibres: each
-macro-fibre stands for an equal share of the muscle's cross-section, so f_max, rho, K_p and CSA
-are divided by the number of fibres (forces and parallel stiffnesses add up to the muscle's).
+same paths. Per-fibre muscle parameters split Table I according to the muscle's
+``compartments`` (``config/muscles.yaml``): ``parallel`` macro-fibres (side-by-side
+compartments, e.g. the GG fan) are equal shares of the muscle's cross-section, so f_max, rho,
+K_p and CSA are divided by the number of fibres (forces and parallel stiffnesses add up to the
+muscle's); ``series`` macro-fibres (consecutive segments of a longitudinal muscle, SL and IL)
+each carry the whole cross-section, so each keeps the muscle's f_max, rho and CSA, and its K_p
+is n times the muscle's (compliances of springs in series add).
 """
 
 from __future__ import annotations
@@ -301,19 +305,31 @@ def _fibres(spec: list, points: dict[str, np.ndarray], nodes: np.ndarray, rows: 
 
 
 def _muscle_arrays(fibres: tuple[Fibre, ...], muscles: dict) -> dict[str, np.ndarray]:
-    """Per-fibre Table I parameters, split equally among each muscle's fibres (SI)."""
+    """Per-fibre Table I parameters (SI), split among each muscle's fibres by its
+    ``compartments`` (module docstring)."""
     counts = {m: sum(f.muscle == m for f in fibres) for m in MUSCLE_ORDER}
     for m, p in muscles.items():
         if counts.get(m) != p["n_fibres"]:
             raise ConfigError(f"muscle {m}: {counts.get(m)} fibres in the geometry, "
                               f"{p['n_fibres']} in the muscle table")
+        if p.get("compartments", "parallel") not in ("parallel", "series"):
+            raise ConfigError(f"muscle {m}: compartments must be parallel or series, got "
+                              f"{p['compartments']!r}")
+    chained = {f.muscle for f, g in zip(fibres, fibres[1:])
+               if f.muscle == g.muscle and f.points[-1].node is not None
+               and f.points[-1].node == g.points[0].node}
     out: dict[str, list] = {"f_max": [], "rho": [], "k_p": [], "csa": [], "fast": []}
     for f in fibres:
         p, n = muscles[f.muscle], counts[f.muscle]
-        out["f_max"].append(p["f_max_n"] / n)
-        out["rho"].append(p["rho_n"] / n)
-        out["k_p"].append(p["k_p_n_per_m"] / n)
-        out["csa"].append(np.nan if p["csa_mm2"] is None else p["csa_mm2"] * 1e-6 / n)
+        series = p.get("compartments", "parallel") == "series"
+        if series and n > 1 and f.muscle not in chained:
+            raise ConfigError(f"muscle {f.muscle} has series compartments, but its fibres "
+                              "are not chained end to end in the geometry")
+        share = 1.0 if series else 1.0 / n
+        out["f_max"].append(p["f_max_n"] * share)
+        out["rho"].append(p["rho_n"] * share)
+        out["k_p"].append(p["k_p_n_per_m"] * (n if series else 1.0 / n))
+        out["csa"].append(np.nan if p["csa_mm2"] is None else p["csa_mm2"] * 1e-6 * share)
         out["fast"].append(p["fibre_type"] == "fast")
     return {k: np.array(v) for k, v in out.items()}
 

@@ -25,6 +25,10 @@ from .paths import read_yaml
 #: Simulated time (s) of the settling fallback of :meth:`Model.equilibrium`: several times
 #: the slowest decay time of the posture modes (~ 0.15 s, ``vocaltract stability``).
 SETTLE_S = 1.5
+#: Accepted range of a fibre's lambda [1] (:meth:`Model.lambda_range`): at most
+#: LAMBDA_MAX_RATIO x its rest length, at least LAMBDA_SATURATED_RATIO x its rest length
+#: minus its saturating activation.
+LAMBDA_SATURATED_RATIO, LAMBDA_MAX_RATIO = 0.5, 2.0
 BONE_DOFS = ("jaw_x0", "jaw_rotation", "hyoid_x", "hyoid_y", "hyoid_angle", "larynx_height")
 _ANGLE_DOFS = ("jaw_rotation", "hyoid_angle")
 #: Typical magnitudes of the Newton unknowns (finite-difference steps of the Newton matrix).
@@ -258,6 +262,18 @@ class Model:
             force = system.muscle_drive(k, np.asarray(lambdas, float), length,
                                         np.zeros_like(length))
         return self.state_from(q, qd, force)
+
+    def lambda_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """Accepted lambdas (36,) m, low and high: at most ``LAMBDA_MAX_RATIO`` x the rest
+        length (slack up to twice the rest length), at least ``LAMBDA_SATURATED_RATIO`` x
+        the rest length minus the saturating activation ``ln(1 + f_max / rho) / c`` of
+        eq. (2). Below the low end a static fibre's force is ``f_max`` at every length down
+        to half its rest length, so lambdas outside the range add nothing (short fibres
+        need negative lambdas to reach ``f_max``)."""
+        k = self.kernel
+        rest = self.rest_lengths()
+        saturating = np.log1p(k.f_max / k.rho) / k.c
+        return LAMBDA_SATURATED_RATIO * rest - saturating, LAMBDA_MAX_RATIO * rest
 
     def rest_state(self) -> State:
         """The rest geometry, at rest, with no muscle force, at t = 0."""

@@ -93,7 +93,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from vocaltract import system
 from vocaltract.commands import ALL_COMMANDS, DEFAULT_BASIS_PATHS, load_basis
 from vocaltract.errors import ConfigError, DivergenceError, VocalTractError
-from vocaltract.model import BONE_DOFS, Model
+from vocaltract.model import BONE_DOFS, LAMBDA_MAX_RATIO, LAMBDA_SATURATED_RATIO, Model
 from vocaltract_msgs.msg import ArticulatorState, Commands, Lambda, MeshState, MuscleState
 from vocaltract_msgs.srv import ResetToState
 from vocaltract_ros import topics
@@ -103,9 +103,6 @@ from vocaltract_ros.spin import spin_node
 FRAME_ID = 'vocaltract'
 #: Start configurations known to the node.
 START_CONFIGURATIONS = ('rest', 'neutral')
-#: Accepted lambda range [1]: at most LAMBDA_MAX_RATIO x the rest length, at least
-#: LAMBDA_SATURATED_RATIO x the rest length minus the saturating activation (module doc).
-LAMBDA_SATURATED_RATIO, LAMBDA_MAX_RATIO = 0.5, 2.0
 #: Largest accepted |command| of a Commands message [SD units]; cocontraction must lie in
 #: [0, 1] [fraction].
 MAX_COMMAND_SD = 6.0
@@ -303,10 +300,7 @@ class Simulator(Node):
             self._check_parameters()
             model = self._model
             self._rest_lengths = model.rest_lengths()
-            k = model.kernel
-            saturating = np.log1p(k.f_max / k.rho) / k.c          # activation at f_max [m]
-            self._lambda_range = (LAMBDA_SATURATED_RATIO * self._rest_lengths - saturating,
-                                  LAMBDA_MAX_RATIO * self._rest_lengths)
+            self._lambda_range = model.lambda_range()
             self._fibre_names = list(model.fibre_names)
             self._basis, self._basis_problem = self._load_basis()
             self._start_state, self._initial_lambda = self._start_configuration()
