@@ -72,12 +72,13 @@ dynamics:
   # lag is reported but not used in the qualitative checks [m].
   min_amplitude_m: 1.0e-4
   # Bag vs in-core: largest accepted differences of phase lag [deg] and relative amplitude.
-  # The bag run's input is the commander's 100 Hz zero-order hold taken up by the simulator
-  # every 5 ms (up to ~15 ms late), the in-core run's the 1 ms sampled signal; lags are
-  # measured against the command the simulator actually applied (muscle_state lambda
-  # projected on the basis), which removes the transport delay but not the hold's shape.
-  bag_tolerance_deg: 3.0
-  bag_tolerance_amplitude: 0.05
+  # The bag run's input is the trajectory sampled on the commander's 10 ms grid and applied
+  # from each sample's stamp (ros below), the in-core run's the 1 ms sampled signal; lags
+  # are measured against the command the simulator applied (muscle_state lambda projected
+  # on the basis) with each run's hold taken into account. Measured with the machine loaded
+  # (2 corpus fits running): 0.0007 deg and 0.1 % on the --quick trials.
+  bag_tolerance_deg: 0.1
+  bag_tolerance_amplitude: 0.01
   # Replay check: the lambda the simulator applied (muscle_state, per 5 ms chunk) integrated
   # again in core from the same start must give the bag's motion; differences are only the
   # integrator's Newton tolerances (config/model.yaml) and the shared model's history.
@@ -93,7 +94,15 @@ dynamics:
   # commander and the recorder on a 2-core machine (measured: 84 commands instead of 325
   # in 3.25 s of simulation, i.e. a 30-60 ms hold instead of 10 ms, and the last 0.1-1.1 s
   # of the state topics not yet recorded when the bag was finished).
+  # commander_rate_hz: the commander's sample grid [Hz]; commander_lead_s: how far ahead of
+  # the simulation clock it publishes, stamped [s] (simulator command_timing:=stamp): a
+  # tick delayed by load up to that long still delivers every sample before it is due.
+  # 100 Hz, not the 200 Hz of the state topics: the executor shared with the recorder then
+  # drains the first tick's burst (lead x rate samples) within the settling time (at 200 Hz
+  # and 0.5 s it never caught up and every sample was applied late).
   ros:
+    commander_rate_hz: 100.0
+    commander_lead_s: 0.25
     settle_s: 1.0
     real_time_factor: 1.0
     margin_s: 0.5

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from vocaltract.errors import ConfigError
-from vocaltract.fit_corpus import FitsTable, parse_frames, plan_chains
+from vocaltract.fit_corpus import FitsTable, parse_frames, plan_chains, plan_retries
 
 
 def _table(sentence, done=(), success=()):
@@ -49,6 +49,18 @@ def test_chains_follow_sentences_and_skip_done_frames():
         c[0] >= 2 and c[-1] < 4 for c, _ in plan_chains(t, range(2, 4)))
     t2 = _table(sentence, done=range(9), success=range(9))
     assert plan_chains(t2, range(9)) == []
+
+
+def test_retries_run_backwards_from_the_next_success_of_the_sentence():
+    sentence = [0, 0, 0, 0, 0, 1, 1, 1, 1]
+    ok = (0, 3, 8)
+    t = _table(sentence, done=range(9), success=ok)
+    got = sorted((c, float(w["lam"][0])) for c, w in plan_retries(t, range(9)))
+    # 1-2 back from 3; 4 has no success after it in sentence 0 (5 starts sentence 1);
+    # 5-7 back from 8
+    assert got == [([2, 1], 0.03), ([7, 6, 5], 0.08)]
+    assert [c for c, _ in plan_retries(t, range(0, 3))] == [[2, 1]]
+    assert plan_retries(_table(sentence, done=range(9), success=range(9)), range(9)) == []
 
 
 def test_table_file_round_trip(tmp_path):

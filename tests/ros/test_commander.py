@@ -142,6 +142,36 @@ def test_stamps_and_trajectory_time_follow_sim_time(make_node, namespace, tmp_pa
     assert start_ns * 1e-9 - 1e-6 <= origins[0] <= stamps[0] * 1e-9 + 1e-6  # t = 0: a tick
 
 
+def test_lead_publishes_every_grid_sample_ahead_even_when_ticks_are_skipped(
+        make_node, namespace, tmp_path):
+    """With lead_s the stamps are the whole 1 / rate_hz grid, each sample once, up to lead_s
+    ahead of the clock, although /clock jumps by 50 ms at a time (5 periods per tick)."""
+    probe = make_node(namespace=namespace)
+    commands = Collector(probe, Commands, 'commands', qos=1000)
+    clock = probe.create_publisher(Clock, '/clock', 10)
+    _commander(make_node, namespace, _file(tmp_path, 'ramp', RAMP), use_sim_time=True,
+               rate_hz=100.0, lead_s=0.2)
+    wait_for_subscribers([clock])
+    start_ns, jump_ns, period_ns, lead_ns = 1_000_000_000_000, 50_000_000, 10_000_000, \
+        200_000_000
+    for k in range(20):                        # 1 s of sim time in 50 ms jumps
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(start_ns + k * jump_ns, 1_000_000_000)
+        clock.publish(msg)
+        time.sleep(0.02)
+    last_clock = start_ns + 19 * jump_ns
+    wait_for(lambda: commands.messages and
+             _stamp_ns(commands.messages[-1]) >= last_clock + lead_ns - period_ns,
+             what='the samples up to lead_s ahead of the last /clock')
+    stamps = [_stamp_ns(m) for m in commands.messages]
+    first = stamps[0]
+    assert start_ns <= first <= start_ns + jump_ns            # the first tick's time
+    assert stamps == list(range(first, stamps[-1] + 1, period_ns))   # no gap, no repeat
+    assert stamps[-1] <= last_clock + lead_ns
+    origins = [_origin(m) for m in commands.messages]          # each the ramp at its stamp
+    assert max(origins) - min(origins) < 1e-6
+
+
 def test_setting_the_trajectory_parameter_loads_the_new_file(make_node, namespace, tmp_path):
     probe = make_node(namespace=namespace)
     commands = Collector(probe, Commands, 'commands')

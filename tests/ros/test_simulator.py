@@ -18,7 +18,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 from vocaltract.errors import DivergenceError
 from vocaltract.model import Model
-from vocaltract_msgs.msg import ArticulatorState, Lambda, MeshState, MuscleState
+from vocaltract_msgs.msg import ArticulatorState, Commands, Lambda, MeshState, MuscleState
 from vocaltract_msgs.srv import ResetToState
 from vocaltract_ros.simulator import Simulator, SimulatorError
 
@@ -360,6 +360,52 @@ def test_commands_map_through_the_basis(make_node, namespace, model, tmp_path):
     wait_for(lambda: len(muscles.messages) > count + 5, what='more muscle states')
     assert all(np.allclose(m.lambda_m, target, rtol=0, atol=1e-12)
                for m in muscles.messages[count:])
+
+
+class _RecordingModel(_InstantModel):
+    """The instant model that keeps the per-step lambdas (steps, 36) of every call: the
+    simulator's warm-up, then chunk k (simulation time 5k to 5k + 5 ms) at index k + 1."""
+
+    def __init__(self, model):
+        super().__init__(model)
+        self.chunks = []
+
+    def advance(self, state, lambdas, record_every=0):
+        self.chunks.append(np.array(lambdas))
+        return super().advance(state, lambdas, record_every)
+
+
+def test_stamped_commands_apply_from_their_stamp(make_node, namespace, model, tmp_path):
+    """command_timing stamp: a command applies to the steps that start at or after its stamp,
+    within a chunk too, in stamp order whatever the arrival order; one already due when it
+    arrives applies from the next chunk and is counted late."""
+    basis, path = make_test_basis(model, tmp_path / 'basis.yaml')
+    probe = make_node(namespace=namespace)
+    publisher = probe.create_publisher(Commands, 'commands', 10)
+    recording = _RecordingModel(model)
+    sim = _simulator(make_node, namespace, recording, basis_file=path, real_time_factor=1.0,
+                     command_timing='stamp')
+    wait_for_subscribers([publisher])
+    wait_for(lambda: len(recording.chunks) > 2, what='the first chunks')
+    amplitudes = {'late': [1.0, 0, 0, 0, 0, 0, 0.0], 'mid': [0, 2.0, 0, 0, 0, 0, 0.1],
+                  'edge': [0, 0, -1.5, 0, 0, 0, 0.2]}
+    stamps_ns = {'late': 0, 'mid': 1_003_000_000, 'edge': 1_100_000_000}
+    for name in ('late', 'edge', 'mid'):          # 'edge' before 'mid': out of order
+        msg = _commands_msg(amplitudes[name])
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamps_ns[name],
+                                                                1_000_000_000)
+        publisher.publish(msg)
+    wait_for(lambda: len(recording.chunks) > 230, what='1.15 s of simulation')
+    lam = {n: _expected_lambda(basis, np.array(a)) for n, a in amplitudes.items()}
+    steps = PERIOD_NS // 1_000_000
+    chunk = {ms: recording.chunks[1 + ms // steps] for ms in (995, 1000, 1095, 1100)}
+    np.testing.assert_allclose(chunk[995], np.tile(lam['late'], (steps, 1)), atol=1e-12)
+    np.testing.assert_allclose(chunk[1000][:3], np.tile(lam['late'], (3, 1)), atol=1e-12)
+    np.testing.assert_allclose(chunk[1000][3:], np.tile(lam['mid'], (2, 1)), atol=1e-12)
+    np.testing.assert_allclose(chunk[1095], np.tile(lam['mid'], (steps, 1)), atol=1e-12)
+    np.testing.assert_allclose(chunk[1100], np.tile(lam['edge'], (steps, 1)), atol=1e-12)
+    assert sim.statistics()['commands_late'] == 1
+    assert sim.input_source == 'commands'
 
 
 def test_raw_lambda_overrides_commands_then_times_out(make_node, namespace, model,

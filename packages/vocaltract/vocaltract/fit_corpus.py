@@ -7,7 +7,10 @@ every frame warm-started from the previous frame's successful fit; chains are sp
 (``data/fits/corpus_{cost}.npz``) has one row per corpus frame and a ``done`` mask; it is
 rewritten every :data:`CHECKPOINT_FRAMES` frames or :data:`CHECKPOINT_S` seconds, and a rerun
 skips the frames already done (the same cost, corpus and model configuration are required;
-``--restart`` starts afresh). Arrays (n = 519 rows):
+``--restart`` starts afresh). ``--retry-failed`` then gives every failed frame a second
+start: each run of failed frames of a sentence that a successful frame follows is fitted
+again backwards in time, warm-started from that frame (a frame that still fails keeps its
+first result). Arrays (n = 519 rows):
 
 - ``done``, ``success`` (bool), ``message`` (str), ``sentence`` (int), ``time_s``;
 - ``lam`` (n, 36) m, ``q`` (n, ndof) (m, rad), ``landmarks`` (n, 4, 2) m (``landmark_names``
@@ -260,6 +263,34 @@ def _fit_chain(task) -> int:
     return len(indices)                 # the last success of the sentence
 
 
+def _warm_row(a: dict, p: int) -> dict:
+    """The stored row of frame ``p`` as a warm start of :func:`_fit_chain`."""
+    warm = {k: a[k][p] for k in ("success", "message", "lam", "q", "force",
+                                 "arc_fraction") + _SCALARS}
+    warm["message"] = str(warm["message"])
+    warm["success"] = bool(warm["success"])
+    return warm
+
+
+def plan_retries(table: FitsTable, frames: range) -> list[tuple[list[int], dict]]:
+    """Runs of failed frames of one sentence (within ``frames``) followed by a successful
+    frame of the same sentence, each in backward order with that frame's stored row."""
+    a = table.a
+    failed = [i for i in frames if a["done"][i] and not a["success"][i]]
+    out, run = [], []
+    for i in failed + [None]:
+        if run and (i is None or i != run[-1] + 1 or a["sentence"][i] != a["sentence"][run[0]]):
+            nxt = run[-1] + 1
+            if nxt < a["done"].size and a["done"][nxt] and a["success"][nxt] and \
+                    a["sentence"][nxt] == a["sentence"][run[0]]:
+                out.append((run[::-1], _warm_row(a, nxt)))
+            run = []
+        if i is not None:
+            run.append(i)
+    out.sort(key=lambda t: -len(t[0]))
+    return out
+
+
 def plan_chains(table: FitsTable, frames: range) -> list[tuple[list[int], dict | None]]:
     """Contiguous runs of not-yet-done frames of one sentence, each with the stored row of
     the frame just before it (same sentence, done, successful) to warm-start from."""
@@ -278,10 +309,7 @@ def plan_chains(table: FitsTable, frames: range) -> list[tuple[list[int], dict |
         p = c[0] - 1
         warm = None
         if p >= 0 and a["done"][p] and a["success"][p] and a["sentence"][p] == a["sentence"][c[0]]:
-            warm = {k: a[k][p] for k in ("success", "message", "lam", "q", "force",
-                                         "arc_fraction") + _SCALARS}
-            warm["message"] = str(warm["message"])
-            warm["success"] = bool(warm["success"])
+            warm = _warm_row(a, p)
         out.append((c, warm))
     out.sort(key=lambda t: -len(t[0]))       # longest first: better load balance
     return out
@@ -289,10 +317,8 @@ def plan_chains(table: FitsTable, frames: range) -> list[tuple[list[int], dict |
 
 def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
                jobs: int | None = None, frames: str | None = None, restart: bool = False,
-               progress: bool = True) -> FitsTable:
+               progress: bool = True, retry_failed: bool = False) -> FitsTable:
     """Fit the corpus frames (see the module docstring); returns the table (also saved)."""
-    from tqdm import tqdm
-
     from .corpus import default_corpus
     from .model import BONE_DOFS, Model
 
@@ -331,29 +357,46 @@ def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
                 "git_commit": git_commit(), "date": _now(),
                 "python": platform.python_version(), "numpy": np.__version__,
                 "frame_ranges": [f"{rng.start}:{rng.stop}"],
-                "warm_start": "last successful frame of the same sentence, else cold"}
+                "warm_start": "last successful frame of the same sentence, else cold; "
+                              "with --retry-failed, failed frames again backwards from "
+                              "the next successful frame"}
         table = FitsTable.empty(n, model.ndof, model.fibre_names, BONE_DOFS, model.kernel.ij,
                                 len(model.geometry.upper_surface), corpus.sentence,
                                 corpus.times, prov)
-    chains = plan_chains(table, rng)
+    for retry in (False, True) if retry_failed else (False,):
+        _run_chains(table, plan_retries(table, rng) if retry else plan_chains(table, rng),
+                    cost, out, jobs, progress, retry)
+    return table
+
+
+def _run_chains(table: FitsTable, chains: list, cost: str, out: Path, jobs: int | None,
+                progress: bool, retry: bool) -> None:
+    """Fit ``chains`` (of :func:`plan_chains` or, ``retry``, :func:`plan_retries`) into
+    ``table`` with ``jobs`` processes, saving it to ``out`` on the way and at the end. A
+    retried frame is stored only when it succeeds."""
+    from tqdm import tqdm
+
     todo = sum(len(c) for c, _ in chains)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(chains) or 1))
-    table.provenance["last_run"] = {"date": _now(), "jobs": jobs, "frames": todo,
-                                    "git_commit": git_commit()}
+    kind = "retry_failed" if retry else "last_run"
+    table.provenance[kind] = {"date": _now(), "jobs": jobs, "frames": todo,
+                              "git_commit": git_commit()}
+    what = "failed frames to retry backwards" if retry else "frames"
     if todo == 0:
-        print(f"fit-corpus: all {len(rng)} frames of {rng.start}:{rng.stop} already done in "
-              f"{out}", file=sys.stderr)
-        return table
-    print(f"fit-corpus: {todo} frames in {len(chains)} sentence chains, cost {cost}, "
+        print(f"fit-corpus: no {what} in {out}", file=sys.stderr)
+        return
+    print(f"fit-corpus: {todo} {what} in {len(chains)} sentence chains, cost {cost}, "
           f"{jobs} process(es) -> {out}", file=sys.stderr)
-    bar = tqdm(total=todo, desc=f"fit-corpus ({cost})", unit="frame", file=sys.stderr,
-               disable=not progress, smoothing=0.1)
-    last_save, since_save, received = time.monotonic(), 0, 0
+    bar = tqdm(total=todo, desc=f"fit-corpus ({cost}{', retry' if retry else ''})",
+               unit="frame", file=sys.stderr, disable=not progress, smoothing=0.1)
+    last_save, since_save, received, rescued = time.monotonic(), 0, 0, 0
     t0 = time.monotonic()
 
     def take(i, row):
-        nonlocal last_save, since_save, received
-        table.store(i, row)
+        nonlocal last_save, since_save, received, rescued
+        if not retry or row.get("success"):
+            table.store(i, row)
+            rescued += retry
         received += 1
         since_save += 1
         n_ok = int((table.a["done"] & table.a["success"]).sum())
@@ -383,9 +426,10 @@ def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
                                 break
     finally:
         bar.close()
-        table.provenance["last_run"]["wall_time_s"] = time.monotonic() - t0
+        table.provenance[kind]["wall_time_s"] = time.monotonic() - t0
+        if retry:
+            table.provenance[kind]["rescued"] = rescued
         table.save(out)
-    return table
 
 
 def _format_summary(s: dict) -> str:
@@ -415,7 +459,7 @@ def cmd_fit_corpus(args) -> int:
     t0 = time.monotonic()
     try:
         table = fit_corpus(args.cost, args.out, args.jobs, args.frames, args.restart,
-                           progress=not args.no_progress)
+                           progress=not args.no_progress, retry_failed=args.retry_failed)
     except VocalTractError as exc:
         return _refuse(exc)
     s = table.summary()
@@ -548,6 +592,10 @@ def register(sub) -> None:
     p.add_argument("--frames", metavar="A:B", help="contiguous range of frames (slice)")
     p.add_argument("--restart", action="store_true",
                    help="ignore an existing output file and refit from scratch")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="then refit each run of failed frames backwards, warm-started from "
+                        "the successful frame after it (a frame still failing keeps its "
+                        "first result)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=cmd_fit_corpus)

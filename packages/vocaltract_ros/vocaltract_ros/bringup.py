@@ -171,11 +171,13 @@ class Bringup:
         An initialised context (default: the global one).
     model : vocaltract.model.Model, optional
         Model handed to the simulator (tests and benchmarks share one).
-    simulator_parameters : list of rclpy.parameter.Parameter, optional
-        More simulator parameter overrides (they win over the options).
+    simulator_parameters, commander_parameters : list of rclpy.parameter.Parameter, optional
+        More parameter overrides of the simulator and the commander (they win over the
+        options).
     """
 
-    def __init__(self, options, context=None, model=None, simulator_parameters=()):
+    def __init__(self, options, context=None, model=None, simulator_parameters=(),
+                 commander_parameters=()):
         # Imported here so that `bringup --help` answers without loading the model.
         from vocaltract_ros.commander import Commander
         from vocaltract_ros.recorder import Recorder
@@ -217,6 +219,7 @@ class Bringup:
                 com = [Parameter('use_sim_time', value=True)]
                 if options.trajectory:
                     com.append(Parameter('trajectory', value=options.trajectory))
+                com += list(commander_parameters)
                 self.commander = self._add(Commander(parameter_overrides=com, **kwargs))
             if not options.no_fitter:
                 fitter = fitter_class()

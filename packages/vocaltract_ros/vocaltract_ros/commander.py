@@ -12,6 +12,13 @@ trajectory's initial values are published. At the end the trajectory either loop
 simulator always has fresh commands. If the clock jumps back (a simulation reset), the
 trajectory restarts.
 
+Publishing ahead (``lead_s`` > 0): each tick publishes every sample of the grid of clock
+times ``k / rate_hz`` up to ``lead_s`` ahead of the clock that has not been published yet,
+each stamped with its grid time (a simulator with ``command_timing:=stamp`` applies it from
+that time on). Samples are then neither late nor lost when a tick is delayed or skipped
+under load: the next tick publishes the ones it missed. With ``lead_s`` = 0 (default) a
+tick publishes one sample, stamped with the tick's time.
+
 Runtime changes: setting ``trajectory`` (even to its current value, to reload an edited
 file) loads and validates the file in the parameter callback; a bad file is refused with the loader's message (file, entry, problem) as the
 reason and the old trajectory keeps playing; a good one starts from t = 0 at the next tick.
@@ -27,6 +34,7 @@ Run::
 import sys
 import threading
 
+from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
@@ -46,8 +54,11 @@ DEFAULT_RATE_HZ = 100.0
 MIN_RATE_HZ, MAX_RATE_HZ = 0.1, 1000.0
 #: Longest start delay [s].
 MAX_START_DELAY_S = 3600.0
-#: History depth of the commands publisher [messages].
-QOS_DEPTH = 10
+#: Longest publishing lead [s].
+MAX_LEAD_S = 10.0
+#: History depth of the commands publisher [messages]: a tick that catches up publishes
+#: up to (lead + delay) x rate samples at once.
+QOS_DEPTH = 1000
 
 
 class CommanderError(VocalTractError):
@@ -71,6 +82,9 @@ class Commander(Node):
         published meanwhile.
     cocontraction_override : float
         Cocontraction to publish instead of the file's [fraction, 0..1]; -1 = use the file.
+    lead_s : float
+        Publish the samples of the ``1 / rate_hz`` grid this far ahead of the clock, stamped
+        with their grid times [s] (read-only; 0 = one sample per tick, stamped now).
 
     Parameters
     ----------
@@ -92,6 +106,7 @@ class Commander(Node):
         self._trajectory = None
         self._origin_ns = None  # clock time of the trajectory's t = 0; None: next tick
         self._last_ns = None
+        self._next_ns = None    # lead_s > 0: the next grid time to publish
         self._finished = False
         self.add_on_set_parameters_callback(self._on_set_parameters)
         try:
@@ -124,6 +139,11 @@ class Commander(Node):
             description='Cocontraction to publish instead of the file\'s [fraction 0..1]; '
                         '-1 = use the file',
             floating_point_range=[FloatingPointRange(from_value=-1.0, to_value=1.0)]))
+        self.declare_parameter('lead_s', 0.0, ParameterDescriptor(
+            description='Publish the rate_hz grid samples this far ahead of the clock, '
+                        'stamped with their grid times [s]; 0 = one sample per tick',
+            read_only=True,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=MAX_LEAD_S)]))
 
     def _on_set_parameters(self, parameters):
         trajectory = None
@@ -164,12 +184,26 @@ class Commander(Node):
         self.get_logger().info(response.message)
         return response
 
-    def _trajectory_time(self, now_ns, trajectory):
-        """Time in the trajectory [s] at clock time ``now_ns``; starts, loops, ends."""
+    def _stamps(self, now_ns):
+        """Clock times [ns] to publish at the tick at ``now_ns`` (under _lock)."""
         if self._last_ns is not None and now_ns < self._last_ns and self._origin_ns is not None:
             self.get_logger().info('the clock jumped back: restarting the trajectory')
-            self._origin_ns = None
+            self._origin_ns = self._next_ns = None
         self._last_ns = now_ns
+        lead_ns = round(self.get_parameter('lead_s').value * 1e9)
+        if lead_ns <= 0:
+            return [now_ns]
+        period_ns = round(1e9 / self.get_parameter('rate_hz').value)
+        if self._next_ns is None:
+            self._next_ns = now_ns
+        stamps = list(range(self._next_ns, now_ns + lead_ns + 1, period_ns))
+        if stamps:
+            self._next_ns = stamps[-1] + period_ns
+        return stamps
+
+    def _trajectory_time(self, now_ns, trajectory):
+        """Time in the trajectory [s] at clock time ``now_ns`` (non-decreasing between
+        restarts); starts, loops, ends."""
         if self._origin_ns is None:
             delay_s = self.get_parameter('start_delay_s').value
             self._origin_ns = now_ns + round(delay_s * 1e9)
@@ -187,16 +221,19 @@ class Commander(Node):
         return max(elapsed_ns, 0) * 1e-9
 
     def _tick(self):
-        now = self.get_clock().now()
+        now_ns = self.get_clock().now().nanoseconds
         with self._lock:
             trajectory = self._trajectory
-            t = self._trajectory_time(now.nanoseconds, trajectory)
-        values = trajectory.sample(t)
+            stamps = self._stamps(now_ns)
+            times = [self._trajectory_time(ns, trajectory) for ns in stamps]
         override = self.get_parameter('cocontraction_override').value
-        msg = Commands(header=Header(stamp=now.to_msg()),
-                       cocontraction=values['cocontraction'] if override < 0.0 else override,
-                       **{name: values[name] for name in COMMANDS})
-        self._publisher.publish(msg)
+        for ns, t in zip(stamps, times):
+            values = trajectory.sample(t)
+            msg = Commands(
+                header=Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)),
+                cocontraction=values['cocontraction'] if override < 0.0 else override,
+                **{name: values[name] for name in COMMANDS})
+            self._publisher.publish(msg)
 
 
 def main(args=None):

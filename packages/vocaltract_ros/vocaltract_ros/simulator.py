@@ -15,7 +15,7 @@ simulation time at the end of the chunk:
 
 Inputs (both held between messages: a zero-order hold, applied from the start of the next
 chunk, i.e. on the step grid, at most one publish period after the message arrives; the
-message stamp is not used):
+message stamp is not used, except with ``command_timing:=stamp``, below):
 
 - ``commands`` (vocaltract_msgs/Commands): six commands [SD units] and cocontraction
   [fraction], mapped to lambda through the command basis (:mod:`vocaltract.commands`, file
@@ -38,6 +38,13 @@ message stamp is not used):
   short fibres need negative lambdas to reach f_max). The lambdas the commands give are
   clipped into that range instead (at rest, the force of a fibre between 0.5 and 2 rest
   lengths is the same as on the range's edge).
+
+With ``command_timing:=stamp`` a Commands message applies from its stamp (simulation time)
+instead: it is queued, and applies to every step that starts at or after its stamp, also
+within a chunk, until the next one's stamp. A message that arrives after its stamp applies
+from the start of the next chunk and is counted as late (``commands_late``). With a
+commander that publishes ahead (its ``lead_s``), the input is then the trajectory sampled on
+the commander's grid whatever the load on the machine.
 
 Every rejection is a throttled warning and the previous input stays in force. Before the
 first accepted message (and after a reset) the input is the start configuration's lambda:
@@ -70,6 +77,7 @@ Run::
 """
 
 import array
+import bisect
 import collections
 import itertools
 import struct
@@ -103,6 +111,10 @@ from vocaltract_ros.spin import spin_node
 FRAME_ID = 'vocaltract'
 #: Start configurations known to the node.
 START_CONFIGURATIONS = ('rest', 'neutral')
+#: When a Commands message applies (parameter command_timing, module doc).
+COMMAND_TIMINGS = ('arrival', 'stamp')
+#: Depth of the commands subscription: a commander publishing ahead sends bursts.
+COMMANDS_QOS_DEPTH = 1000
 #: Largest accepted |command| of a Commands message [SD units]; cocontraction must lie in
 #: [0, 1] [fraction].
 MAX_COMMAND_SD = 6.0
@@ -277,6 +289,9 @@ class Simulator(Node):
         this long [s, wall]; 0 = never time out. May be changed at runtime.
     start_paused : bool
         Wait for ``~/resume`` before the first state is published (read-only).
+    command_timing : str
+        ``arrival`` (default): a Commands message applies from the next chunk after it
+        arrives; ``stamp``: from its stamp (read-only; module doc).
 
     Parameters
     ----------
@@ -322,6 +337,7 @@ class Simulator(Node):
         # Shared between the loop thread and the executor's callbacks, under _lock.
         self._lock = threading.Condition()
         self._commands_lambda = None   # lambda of the last accepted Commands message
+        self._command_queue = []       # command_timing stamp: [(stamp_ns, lambda)], sorted
         self._raw_lambda = None        # last accepted Lambda message
         self._raw_wall = 0.0           # its arrival [s, time.monotonic]
         self._source = SOURCE_START
@@ -334,7 +350,7 @@ class Simulator(Node):
         self._stats = dict(steps=0, compute_s=0.0, max_step_s=0.0, publish_s=0.0,
                            publishes=0, paced_chunks=0, deadline_misses=0, divergences=0,
                            markers=0, lambda_rejected=0, lambda_accepted=0,
-                           commands_rejected=0, commands_accepted=0)
+                           commands_rejected=0, commands_accepted=0, commands_late=0)
         self._window = (time.monotonic(), 0, 0, 0.0, 0.0)  # wall, sim_ns, steps, compute, max
         self._lateness = collections.deque(maxlen=LATENESS_HISTORY)
         self._diagnostics_count = 0
@@ -352,7 +368,7 @@ class Simulator(Node):
         self._sub_lambda = self.create_subscription(Lambda, topics.LAMBDA, self._on_lambda,
                                                     QOS_DEPTH)
         self._sub_commands = self.create_subscription(Commands, topics.COMMANDS,
-                                                      self._on_commands, QOS_DEPTH)
+                                                      self._on_commands, COMMANDS_QOS_DEPTH)
         self._srv_reset = self.create_service(Trigger, '~/reset', self._on_reset)
         self._srv_reset_to = self.create_service(ResetToState, '~/reset_to_state',
                                                  self._on_reset_to_state)
@@ -412,6 +428,9 @@ class Simulator(Node):
             '0 = never', read_only=False, low=0.0, high=MAX_LAMBDA_TIMEOUT_S))
         self.declare_parameter('start_paused', False, descriptor(
             'Wait for ~/resume before publishing the first state'))
+        self.declare_parameter('command_timing', 'arrival', descriptor(
+            f'When a Commands message applies: {" | ".join(COMMAND_TIMINGS)} (stamp: from '
+            f'its header stamp in simulation time, queued)'))
 
     def _check_parameters(self):
         """Cross-checks of the read-only parameters; raises SimulatorError."""
@@ -434,6 +453,11 @@ class Simulator(Node):
                 f'marker_rate_hz = {marker_rate:g} Hz: its period {1.0 / marker_rate:g} s is '
                 f'not a whole number of publish periods of {1.0 / rate:g} s '
                 f'(publish_rate_hz = {rate:g} Hz)')
+        timing = self.get_parameter('command_timing').value
+        if timing not in COMMAND_TIMINGS:
+            raise SimulatorError(f'command_timing must be one of {", ".join(COMMAND_TIMINGS)}'
+                                 f', got {timing!r}')
+        self._stamped = timing == 'stamp'
         start = self.get_parameter('start_configuration').value
         if start not in START_CONFIGURATIONS:
             raise SimulatorError(f'start_configuration must be one of '
@@ -587,7 +611,11 @@ class Simulator(Node):
         # every length from 0.5 to 2 rest lengths (module doc), so commands are clipped
         lam = np.clip(self._basis.to_lambda(a), *self._lambda_range)
         with self._lock:
-            self._commands_lambda = lam
+            if self._stamped:
+                stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                bisect.insort(self._command_queue, (stamp_ns, lam), key=lambda item: item[0])
+            else:
+                self._commands_lambda = lam
             self._stats['commands_accepted'] += 1
 
     def _on_reset_to_state(self, request, response):
@@ -715,7 +743,25 @@ class Simulator(Node):
     def _forget_inputs(self):
         """Back to the start configuration's lambda (under _lock)."""
         self._commands_lambda = None
+        self._command_queue.clear()
         self._raw_lambda = None
+
+    def _due_commands(self, sim_ns, steps, dt_ns):
+        """command_timing stamp (under _lock): take the queued commands due by the last step
+        of the chunk that starts at ``sim_ns``; the one in force at its first step becomes
+        ``_commands_lambda``; returns the later changes ``[(step index, lambda)]``."""
+        changes = []
+        last_start = sim_ns + (steps - 1) * dt_ns
+        while self._command_queue and self._command_queue[0][0] <= last_start:
+            stamp_ns, lam = self._command_queue.pop(0)
+            if stamp_ns <= sim_ns - dt_ns:
+                self._stats['commands_late'] += 1
+            j = max(0, -(-(stamp_ns - sim_ns) // dt_ns))      # first step starting >= stamp
+            if j == 0:
+                self._commands_lambda = lam
+            else:
+                changes.append((j, lam))
+        return changes
 
     def _loop(self):
         model = self._model
@@ -738,7 +784,19 @@ class Simulator(Node):
                 target = self._reset_target if reset else None
                 if reset and target is None:
                     self._forget_inputs()
+                changes = self._due_commands(sim_ns, steps, dt_ns) \
+                    if self._stamped and started and not reset else []
                 lam, source = self._select_input()
+                if changes and source != SOURCE_LAMBDA:
+                    lam_steps = np.tile(lam, (steps, 1))
+                    for j, lam_j in changes:
+                        lam_steps[j:] = lam_j
+                    self._commands_lambda = lam_j
+                    lam = lam_steps[-1]
+                else:
+                    lam_steps = None
+                    if changes:
+                        self._commands_lambda = changes[-1][1]
                 rtf = self._rtf
             if source != self._source:
                 self.get_logger().info(f'input: {source}' + (
@@ -757,7 +815,8 @@ class Simulator(Node):
                 continue
             start = time.perf_counter()
             try:
-                new_state, _ = model.advance(state, np.tile(lam, (steps, 1)))
+                new_state, _ = model.advance(
+                    state, np.tile(lam, (steps, 1)) if lam_steps is None else lam_steps)
             except DivergenceError as err:
                 self._diverged(err, state, lam, sim_ns)
                 state = self.start_state()
