@@ -103,6 +103,9 @@ dynamics:
   ros:
     commander_rate_hz: 100.0
     commander_lead_s: 0.25
+    # the simulator's command_wait_s [s, wall]: a chunk whose sample has not arrived waits
+    # for it (lock-step with a commander that load delays beyond its lead).
+    command_wait_s: 2.0
     settle_s: 1.0
     real_time_factor: 1.0
     margin_s: 0.5

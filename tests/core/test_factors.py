@@ -139,6 +139,19 @@ def test_cocontraction_falls_back_to_the_linear_programme():
     assert np.all(v < 0)
 
 
+def test_cocontraction_closest_to_orthogonal_when_orthogonal_is_impossible():
+    """A command with no negative entry leaves no orthogonal direction that lowers every
+    lambda (Gordan). The least-overlap direction with v_i <= -1 then sits on the bounds:
+    -1 / sqrt(M), with |cos| = sum(a) / (|a| sqrt(M))."""
+    a = np.full(M, 0.01)
+    a[0] = 1.0
+    v, method = cocontraction_direction(a[None, :])
+    assert "closest to orthogonal" in method
+    np.testing.assert_allclose(v, -np.ones(M) / np.sqrt(M), atol=1e-6)
+    overlap = a.sum() / (np.linalg.norm(a) * np.sqrt(M))
+    assert f"{overlap:.3f}" in method
+
+
 def test_cocontraction_impossible_is_an_error():
     # a command that sums the first half of the lambdas: no direction orthogonal to it
     # can lower all of them

@@ -152,8 +152,8 @@ def test_jaw_and_hyoid_observations(model, fitter, frames, fits):
     assert np.max(np.abs(model.static_forces(r.q, r.lam))) <= 1e-6 * _largest_weight(model)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 4 open: on this held-out frame the augmented "
-                   "Lagrangian stalls at an infeasible point, like on ~45 % of the corpus")
+@pytest.mark.xfail(strict=True, reason="issue 4 open: this held-out frame converges but its "
+                   "contour points lie up to 4.1 mm from the fitted surface (> 2 mm)")
 def test_heldout_frame(model, fitter, fits):
     """A contour from Maeda parameters outside the corpus fits as well."""
     p = corpus.heldout_parameters(1, seed=4)[0]

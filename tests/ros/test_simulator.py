@@ -408,6 +408,36 @@ def test_stamped_commands_apply_from_their_stamp(make_node, namespace, model, tm
     assert sim.input_source == 'commands'
 
 
+def test_stamped_commands_hold_the_simulation_until_they_arrive(make_node, namespace,
+                                                                model, tmp_path):
+    """command_wait_s: once stamped commands come, simulation time (paced at real time) stops
+    at the last chunk they cover and goes on when a later one arrives."""
+    basis, path = make_test_basis(model, tmp_path / 'basis.yaml')
+    probe = make_node(namespace=namespace)
+    publisher = probe.create_publisher(Commands, 'commands', 10)
+    sim = _input_node(make_node, namespace, model, path, command_timing='stamp',
+                      command_wait_s=30.0)
+    wait_for_subscribers([publisher])
+
+    def send(stamp_ns):
+        msg = _commands_msg([0.5, 0, 0, 0, 0, 0, 0.0])
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        publisher.publish(msg)
+    wait_for(lambda: sim.simulation_time_ns > 100_000_000, what='a run without commands')
+    target = sim.simulation_time_ns + 300_000_000
+    send(target)
+    wait_for(lambda: sim.statistics()['commands_accepted'] == 1, what='the command')
+    wait_for(lambda: sim.simulation_time_ns >= target, what='the command\'s time')
+    time.sleep(0.5)                       # unheld, the simulation would go on 0.5 s
+    held = sim.simulation_time_ns
+    assert target <= held <= target + 2 * PERIOD_NS
+    send(target + 100_000_000)
+    wait_for(lambda: sim.simulation_time_ns >= target + 100_000_000, what='the next chunks')
+    time.sleep(0.3)
+    assert sim.simulation_time_ns <= target + 100_000_000 + 2 * PERIOD_NS
+    assert sim.statistics()['command_wait_timeouts'] == 0
+
+
 def test_raw_lambda_overrides_commands_then_times_out(make_node, namespace, model,
                                                       tmp_path):
     from vocaltract_msgs.msg import Commands

@@ -74,13 +74,17 @@ class CommandBasis:
         """Metres of lambda per unit of each of the seven amplitudes (7,)."""
         return np.append(self.sd, self.full_cocontraction_m)
 
-    def to_lambda(self, amplitudes: np.ndarray) -> np.ndarray:
-        """lambda (..., 36) m from amplitudes (..., 7): six in SD units, cocontraction kappa."""
+    def to_lambda(self, amplitudes: np.ndarray, bounds=None) -> np.ndarray:
+        """lambda (..., 36) m from amplitudes (..., 7): six in SD units, cocontraction kappa.
+
+        ``bounds``: ``(low, high)`` (36,) m, e.g. :meth:`Model.lambda_range`, to clip lambda
+        into, as the simulator node does with the lambda of its commands."""
         a = np.asarray(amplitudes, float)
         if a.shape[-1:] != (len(ALL_COMMANDS),):
             raise ValueError(f"amplitudes must end in {len(ALL_COMMANDS)} (the six commands "
                              f"and cocontraction), got shape {a.shape}")
-        return self.mean + (a * self.scales) @ self.directions
+        lam = self.mean + (a * self.scales) @ self.directions
+        return lam if bounds is None else np.clip(lam, *bounds)
 
     def from_lambda(self, lambdas: np.ndarray) -> np.ndarray:
         """Least-squares amplitudes (..., 7) of lambda (..., 36) m; inverse of :meth:`to_lambda`

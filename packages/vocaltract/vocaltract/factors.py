@@ -43,7 +43,10 @@ six command directions, along which every lambda decreases (each fibre's activat
 ``l - lambda`` grows) with the least linearised motion of MN, TT, TB, TD and the hyoid (a
 convex QP on the finite-difference landmark Jacobian at the mean posture); if the QP fails,
 minus the all-ones vector projected onto that complement (or, if that has a non-negative
-component, the linear programme maximising the smallest lambda decrease).
+component, the linear programme maximising the smallest lambda decrease). When no direction
+of that complement lowers every lambda (some combination of the commands has no negative
+entry), the direction that does and is closest to the complement, if its largest |cosine|
+with a command is at most ``MAX_COCONTRACTION_OVERLAP``.
 :func:`cocontraction_path` checks with static equilibria that every fibre's force rises
 along it, and ``full_cocontraction_m`` is the distance from the mean lambda at which the
 first fibre's static force reaches its ``f_max`` (the paper's 100 %; Sec. II D).
@@ -197,6 +200,38 @@ def _complement_basis(commands: np.ndarray) -> np.ndarray:
     return u[:, rank:]
 
 
+#: Largest |cosine| between the cocontraction direction and a command accepted when no
+#: direction orthogonal to the commands lowers every lambda (:func:`_least_overlap_direction`):
+#: a guard against a "cocontraction" that is mostly a command (the basis of the fitted corpus,
+#: 2026-12-13, needs 0.34 and moves the landmarks less at 100 % than the orthogonal LP
+#: direction of the force-cost basis does).
+MAX_COCONTRACTION_OVERLAP = 0.4
+
+
+def _least_overlap_direction(commands: np.ndarray) -> tuple[np.ndarray, str]:
+    """When no direction orthogonal to the commands (k, m) lowers every lambda: the unit
+    direction that does, closest to their orthogonal complement, ``min |A v|^2 + 1e-6
+    |v|^2 s.t. v_i <= -1`` (bounded linear least squares with the rows ``A`` normalised);
+    raises :class:`FactorAnalysisError` if its largest |cosine| with a command exceeds
+    :data:`MAX_COCONTRACTION_OVERLAP`."""
+    A = np.asarray(commands, float)
+    A = A / np.linalg.norm(A, axis=1, keepdims=True)
+    m = A.shape[1]
+    lhs = np.vstack([A, 1e-3 * np.eye(m)])
+    res = optimize.lsq_linear(lhs, np.zeros(lhs.shape[0]), bounds=(-np.inf, -1.0))
+    v = res.x / np.linalg.norm(res.x)
+    overlap = float(np.max(np.abs(A @ v)))
+    if not res.success or overlap > MAX_COCONTRACTION_OVERLAP:
+        raise FactorAnalysisError(
+            f"no direction orthogonal to the six commands lowers every lambda, and the one "
+            f"closest to orthogonal still has |cos| = {overlap:.2f} > "
+            f"{MAX_COCONTRACTION_OVERLAP} with a command: cocontraction is undefined for "
+            f"this basis")
+    return v, ("no direction orthogonal to the six commands lowers every lambda: the one "
+               f"closest to orthogonal (bounded least squares), largest |cos| with a "
+               f"command {overlap:.3f}")
+
+
 def cocontraction_direction(commands: np.ndarray,
                             motion_jacobian: np.ndarray | None = None) -> tuple[np.ndarray, str]:
     """Unit direction (m,) orthogonal to the rows of ``commands`` (k, m) along which every
@@ -208,8 +243,10 @@ def cocontraction_direction(commands: np.ndarray,
     With ``motion_jacobian`` G (p, m) (landmark displacement per lambda change, m/m): the
     direction of least linearised motion, ``min |G v|^2 + eps |v|^2  s.t. v = N z,
     v_i <= -1`` (a convex QP, SLSQP), normalised; ``eps`` = 1e-6 of the mean diagonal of
-    G^T G keeps it bounded. Raises :class:`FactorAnalysisError` if no direction orthogonal to
-    the commands lowers every lambda.
+    G^T G keeps it bounded. If no direction orthogonal to the commands lowers every lambda,
+    the one closest to orthogonal that does (:func:`_least_overlap_direction`, without the
+    least-motion step), or :class:`FactorAnalysisError` if even that one is far from
+    orthogonal.
     """
     A = np.asarray(commands, float)
     m = A.shape[1]
@@ -231,8 +268,7 @@ def cocontraction_direction(commands: np.ndarray,
         res = optimize.linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=[(None, None)] * (r + 1),
                                method="highs")
         if not res.success or res.x[-1] <= 1e-9:
-            raise FactorAnalysisError("no direction orthogonal to the six commands lowers "
-                                      "every lambda: cocontraction is undefined for this basis")
+            return _least_overlap_direction(A)
         v = basis @ res.x[:r]
         first = v / np.linalg.norm(v)
         method = ("direction orthogonal to the six commands maximising the smallest lambda "

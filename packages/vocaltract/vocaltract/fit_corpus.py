@@ -379,12 +379,12 @@ def _run_chains(table: FitsTable, chains: list, cost: str, out: Path, jobs: int 
     todo = sum(len(c) for c, _ in chains)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(chains) or 1))
     kind = "retry_failed" if retry else "last_run"
-    table.provenance[kind] = {"date": _now(), "jobs": jobs, "frames": todo,
-                              "git_commit": git_commit()}
     what = "failed frames to retry backwards" if retry else "frames"
     if todo == 0:
-        print(f"fit-corpus: no {what} in {out}", file=sys.stderr)
+        print(f"fit-corpus: no {what} to fit in {out}", file=sys.stderr)
         return
+    table.provenance[kind] = {"date": _now(), "jobs": jobs, "frames": todo,
+                              "git_commit": git_commit()}
     print(f"fit-corpus: {todo} {what} in {len(chains)} sentence chains, cost {cost}, "
           f"{jobs} process(es) -> {out}", file=sys.stderr)
     bar = tqdm(total=todo, desc=f"fit-corpus ({cost}{', retry' if retry else ''})",

@@ -11,8 +11,9 @@ recorder are composed in this process (:class:`vocaltract_ros.bringup.Bringup`, 
   ``config/experiments.yaml``), starts paused until the recorder listens;
 - simulator and commander in step: the commander publishes its ``dynamics.ros
   .commander_rate_hz`` grid ``commander_lead_s`` ahead, stamped (``lead_s``), and the
-  simulator applies each sample from its stamp (``command_timing:=stamp``), so the input is
-  the trajectory sampled on that grid however the load delays the commander's ticks;
+  simulator applies each sample from its stamp (``command_timing:=stamp``) and waits for it
+  when it is late (``command_wait_s``), so the input is the trajectory sampled on that grid
+  however the load delays the commander's ticks;
 - commander: ``use_sim_time:=true``, ``trajectory:=sec2d_<command>_<f>hz_<a>sd``,
   ``cocontraction_override:=<level>`` and ``start_delay_s:=settle_s``: during the delay it
   publishes the trajectory's initial values (neutral commands at the trial's cocontraction),
@@ -117,7 +118,9 @@ def play_trial(trial, ros_cfg, duration_s, out, basis_file, model, stop):
                    + float(ros_cfg['margin_s']), no_fitter=True)
     bringup = Bringup(opts, model=model, simulator_parameters=[
         Parameter('start_configuration', value='neutral'),
-        Parameter('command_timing', value='stamp')], commander_parameters=[
+        Parameter('command_timing', value='stamp'),
+        Parameter('command_wait_s', value=float(ros_cfg['command_wait_s']))],
+        commander_parameters=[
         Parameter('rate_hz', value=float(ros_cfg['commander_rate_hz'])),
         Parameter('lead_s', value=float(ros_cfg['commander_lead_s']))])
     try:

@@ -44,7 +44,12 @@ instead: it is queued, and applies to every step that starts at or after its sta
 within a chunk, until the next one's stamp. A message that arrives after its stamp applies
 from the start of the next chunk and is counted as late (``commands_late``). With a
 commander that publishes ahead (its ``lead_s``), the input is then the trajectory sampled on
-the commander's grid whatever the load on the machine.
+the commander's grid whatever the load on the machine, as long as the samples arrive before
+they are due. ``command_wait_s`` > 0 makes sure they do: once a stamped command has been
+received, a chunk starts only when a command stamped at or after its last step has arrived,
+or after waiting that long (wall time; counted in ``command_wait_timeouts``). Use it with a
+commander publishing ahead by more than a publish period (its ``lead_s``); it then runs in
+lock-step with the simulation however the load delays it.
 
 Every rejection is a throttled warning and the previous input stays in force. Before the
 first accepted message (and after a reset) the input is the start configuration's lambda:
@@ -113,6 +118,8 @@ FRAME_ID = 'vocaltract'
 START_CONFIGURATIONS = ('rest', 'neutral')
 #: When a Commands message applies (parameter command_timing, module doc).
 COMMAND_TIMINGS = ('arrival', 'stamp')
+#: Longest accepted command_wait_s [s].
+MAX_COMMAND_WAIT_S = 60.0
 #: Depth of the commands subscription: a commander publishing ahead sends bursts.
 COMMANDS_QOS_DEPTH = 1000
 #: Largest accepted |command| of a Commands message [SD units]; cocontraction must lie in
@@ -292,6 +299,9 @@ class Simulator(Node):
     command_timing : str
         ``arrival`` (default): a Commands message applies from the next chunk after it
         arrives; ``stamp``: from its stamp (read-only; module doc).
+    command_wait_s : float
+        With ``command_timing`` = ``stamp``: longest wait for the commands of a chunk [s,
+        wall] (read-only; 0 = never wait; module doc).
 
     Parameters
     ----------
@@ -338,6 +348,8 @@ class Simulator(Node):
         self._lock = threading.Condition()
         self._commands_lambda = None   # lambda of the last accepted Commands message
         self._command_queue = []       # command_timing stamp: [(stamp_ns, lambda)], sorted
+        self._last_stamp_ns = None     # latest stamp received (command_timing stamp)
+        self._command_wait_s = self.get_parameter('command_wait_s').value
         self._raw_lambda = None        # last accepted Lambda message
         self._raw_wall = 0.0           # its arrival [s, time.monotonic]
         self._source = SOURCE_START
@@ -350,7 +362,8 @@ class Simulator(Node):
         self._stats = dict(steps=0, compute_s=0.0, max_step_s=0.0, publish_s=0.0,
                            publishes=0, paced_chunks=0, deadline_misses=0, divergences=0,
                            markers=0, lambda_rejected=0, lambda_accepted=0,
-                           commands_rejected=0, commands_accepted=0, commands_late=0)
+                           commands_rejected=0, commands_accepted=0, commands_late=0,
+                           command_wait_timeouts=0)
         self._window = (time.monotonic(), 0, 0, 0.0, 0.0)  # wall, sim_ns, steps, compute, max
         self._lateness = collections.deque(maxlen=LATENESS_HISTORY)
         self._diagnostics_count = 0
@@ -431,6 +444,9 @@ class Simulator(Node):
         self.declare_parameter('command_timing', 'arrival', descriptor(
             f'When a Commands message applies: {" | ".join(COMMAND_TIMINGS)} (stamp: from '
             f'its header stamp in simulation time, queued)'))
+        self.declare_parameter('command_wait_s', 0.0, descriptor(
+            'command_timing stamp: longest wait for the commands of a chunk [s, wall]; '
+            '0 = never wait', low=0.0, high=MAX_COMMAND_WAIT_S))
 
     def _check_parameters(self):
         """Cross-checks of the read-only parameters; raises SimulatorError."""
@@ -609,11 +625,13 @@ class Simulator(Node):
             return
         # outside the accepted range a static fibre's force is the same as on its edge at
         # every length from 0.5 to 2 rest lengths (module doc), so commands are clipped
-        lam = np.clip(self._basis.to_lambda(a), *self._lambda_range)
+        lam = self._basis.to_lambda(a, self._lambda_range)
         with self._lock:
             if self._stamped:
                 stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
                 bisect.insort(self._command_queue, (stamp_ns, lam), key=lambda item: item[0])
+                self._last_stamp_ns = max(stamp_ns, self._last_stamp_ns or 0)
+                self._lock.notify_all()
             else:
                 self._commands_lambda = lam
             self._stats['commands_accepted'] += 1
@@ -744,7 +762,23 @@ class Simulator(Node):
         """Back to the start configuration's lambda (under _lock)."""
         self._commands_lambda = None
         self._command_queue.clear()
+        self._last_stamp_ns = None
         self._raw_lambda = None
+
+    def _wait_for_commands(self, last_start_ns):
+        """command_wait_s (under _lock): wait until a command stamped at or after
+        ``last_start_ns`` has arrived, once any stamped command has."""
+        if self._command_wait_s <= 0.0 or self._last_stamp_ns is None or \
+                self._last_stamp_ns >= last_start_ns:
+            return
+        if not self._lock.wait_for(lambda: self._stop or self._last_stamp_ns is None or
+                                   self._last_stamp_ns >= last_start_ns,
+                                   timeout=self._command_wait_s):
+            self._stats['command_wait_timeouts'] += 1
+            self.get_logger().warning(
+                f'no command stamped at or after {last_start_ns * 1e-9:.3f} s within '
+                f'command_wait_s = {self._command_wait_s:g} s: going on',
+                throttle_duration_sec=5.0)
 
     def _due_commands(self, sim_ns, steps, dt_ns):
         """command_timing stamp (under _lock): take the queued commands due by the last step
@@ -784,6 +818,10 @@ class Simulator(Node):
                 target = self._reset_target if reset else None
                 if reset and target is None:
                     self._forget_inputs()
+                if self._stamped and started and not reset:
+                    self._wait_for_commands(sim_ns + (steps - 1) * dt_ns)
+                    if self._stop:
+                        return
                 changes = self._due_commands(sim_ns, steps, dt_ns) \
                     if self._stamped and started and not reset else []
                 lam, source = self._select_input()

@@ -87,7 +87,8 @@ def amplitudes(command: str | None = None, value: float = 0.0,
 def static_posture(model, basis: CommandBasis, amps: np.ndarray, q0=None):
     """Static equilibrium :class:`~vocaltract.model.State` of ``basis.to_lambda(amps)``,
     started from ``q0`` (ndof,) (default rest). The basis must be in the model's fibre order."""
-    return model.equilibrium(basis.to_lambda(np.asarray(amps, float)), q0=q0)
+    return model.equilibrium(basis.to_lambda(np.asarray(amps, float), model.lambda_range()),
+                             q0=q0)
 
 
 def posture_by_continuation(model, basis: CommandBasis, amps: np.ndarray, q0,

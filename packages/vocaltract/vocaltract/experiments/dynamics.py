@@ -6,7 +6,8 @@ Trials: each command alone driven by the cyclic stepwise-linear (triangle) signa
 cocontraction kappa = 0 and 0.25 (the files hold 0; the cocontraction channel is replaced,
 as the commander's ``cocontraction_override`` does).
 
-In-core run: ``lambda(t) = basis.to_lambda(a(t))`` sampled at every step end ``t = k dt``
+In-core run: ``lambda(t) = basis.to_lambda(a(t))``, clipped into :meth:`Model.lambda_range`
+as the simulator node clips the lambda of its commands, sampled at every step end ``t = k dt``
 (:meth:`Trajectory.sample_array`), integrated by :meth:`Model.simulate` and recorded every
 ``record_every`` steps. Start, as in the ROS run: the static equilibrium of the neutral
 posture (mean lambda), then ``ros.settle_s`` at the neutral commands with cocontraction
@@ -110,7 +111,8 @@ def run_in_core(model, basis, trial: dict, cfg: dict, state0, q_neutral) -> dict
     samples = traj.sample_array(times)
     samples[:, -1] = trial["cocontraction"]
     every = int(cfg["record_every"])
-    tr = model.simulate(basis.to_lambda(samples), duration, state=state0, record_every=every)
+    tr = model.simulate(basis.to_lambda(samples, model.lambda_range()), duration, state=state0,
+                        record_every=every)
     ci = COMMANDS.index(trial["command"])
     rec = {"t": tr.t - state0.t, "reference": samples[every - 1::every, ci][:len(tr.t)],
            "hold_s": model.dt,
@@ -508,8 +510,8 @@ def run(ctx: Context) -> dict:
         if kappa not in starts:   # as the ROS run: neutral, then settle_s at kappa
             n_settle = int(round(settle / model.dt))
             starts[kappa] = model.simulate(np.tile(basis.to_lambda(amplitudes(
-                cocontraction=kappa)), (n_settle, 1)), settle, state=neutral,
-                record_every=n_settle).final
+                cocontraction=kappa), model.lambda_range()), (n_settle, 1)), settle,
+                state=neutral, record_every=n_settle).final
         skey = (trial["command"], kappa)
         if skey not in signs:
             try:
@@ -608,8 +610,8 @@ def run(ctx: Context) -> dict:
                                       f"{cmp['tolerance_amplitude']:g}), "
                                       f"{cmp['coordinates']} coordinates of "
                                       f"{cmp['trials_compared']} trials; the command the "
-                                      f"simulator applied had {rr[0]:.2f}-{rr[1]:.2f} x the "
-                                      f"nominal fundamental (commander ticks lost under load)"})
+                                      f"simulator applied had {rr[0]:.3f}-{rr[1]:.3f} x the "
+                                      f"in-core one's fundamental"})
         if rep is not None:
             check_rows.append({
                 "check": "in-core replay of the lambda the simulator applied reproduces the "
