@@ -19,8 +19,9 @@ Analysis (Fig. 8): over the window ``window_s`` of trajectory time (whole period
 frequency), the fundamental ``A_x cos(2 pi f t - phi_x)`` of each coordinate x in
 {X, Y} of MN, TT, TB, TD is fitted (:func:`vocaltract.spectral.fundamental`, with a linear
 trend and the odd harmonics up to ``n_harmonics``) and so is the fundamental of the applied
-command ``a_c(t)`` (the reference; for a bag, the lambda the simulator applied, projected on
-the basis with :meth:`CommandBasis.from_lambda`). A reference sample at ``t`` is the input
+command ``a_c(t)`` (the reference: the lambda applied, in core as in a bag the simulator's,
+projected on the basis with :meth:`CommandBasis.from_lambda`, so that lambdas clipped into
+the model's range count as applied). A reference sample at ``t`` is the input
 held over ``(t - h, t]`` (h = dt in core, the 5 ms publish period in a bag): the fundamental
 of that zero-order hold leads the samples' by exactly ``pi f h``, which is added so that the
 lag is measured against the input the model received. The phase lag is
@@ -111,10 +112,12 @@ def run_in_core(model, basis, trial: dict, cfg: dict, state0, q_neutral) -> dict
     samples = traj.sample_array(times)
     samples[:, -1] = trial["cocontraction"]
     every = int(cfg["record_every"])
-    tr = model.simulate(basis.to_lambda(samples, model.lambda_range()), duration, state=state0,
-                        record_every=every)
+    lam = basis.to_lambda(samples, model.lambda_range())
+    tr = model.simulate(lam, duration, state=state0, record_every=every)
     ci = COMMANDS.index(trial["command"])
-    rec = {"t": tr.t - state0.t, "reference": samples[every - 1::every, ci][:len(tr.t)],
+    # the reference is the command applied, as for a bag: the clipped lambda projected back
+    applied = basis.from_lambda(lam[every - 1::every])[:, ci]
+    rec = {"t": tr.t - state0.t, "reference": applied[:len(tr.t)],
            "hold_s": model.dt,
            "landmarks": {n: np.asarray(v) for n, v in tr.landmarks.items()}, "relative": None}
     if trial["command"] in JAW_COMMANDS:
