@@ -312,17 +312,19 @@ def _muscle_arrays(fibres: tuple[Fibre, ...], muscles: dict) -> dict[str, np.nda
         if counts.get(m) != p["n_fibres"]:
             raise ConfigError(f"muscle {m}: {counts.get(m)} fibres in the geometry, "
                               f"{p['n_fibres']} in the muscle table")
-        if p.get("compartments", "parallel") not in ("parallel", "series"):
+    arrangement = {m: p.get("compartments", "parallel") for m, p in muscles.items()}
+    for m, kind in arrangement.items():
+        if kind not in ("parallel", "series"):
             raise ConfigError(f"muscle {m}: compartments must be parallel or series, got "
-                              f"{p['compartments']!r}")
-    chained = {f.muscle for f, g in zip(fibres, fibres[1:])
-               if f.muscle == g.muscle and f.points[-1].node is not None
-               and f.points[-1].node == g.points[0].node}
+                              f"{kind!r}")
+    # muscles with two consecutive fibres that do not share an end node
+    unchained = {f.muscle for f, g in zip(fibres, fibres[1:]) if f.muscle == g.muscle
+                 and (f.points[-1].node is None or f.points[-1].node != g.points[0].node)}
     out: dict[str, list] = {"f_max": [], "rho": [], "k_p": [], "csa": [], "fast": []}
     for f in fibres:
         p, n = muscles[f.muscle], counts[f.muscle]
-        series = p.get("compartments", "parallel") == "series"
-        if series and n > 1 and f.muscle not in chained:
+        series = arrangement[f.muscle] == "series"
+        if series and f.muscle in unchained:
             raise ConfigError(f"muscle {f.muscle} has series compartments, but its fibres "
                               "are not chained end to end in the geometry")
         share = 1.0 if series else 1.0 / n

@@ -34,10 +34,10 @@ Run::
 import sys
 import threading
 
-from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
+from rclpy.time import Time
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 from vocaltract.errors import TrajectoryError, VocalTractError
@@ -230,7 +230,7 @@ class Commander(Node):
         for ns, t in zip(stamps, times):
             values = trajectory.sample(t)
             msg = Commands(
-                header=Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)),
+                header=Header(stamp=Time(nanoseconds=ns).to_msg()),
                 cocontraction=values['cocontraction'] if override < 0.0 else override,
                 **{name: values[name] for name in COMMANDS})
             self._publisher.publish(msg)

@@ -818,23 +818,21 @@ class Simulator(Node):
                 target = self._reset_target if reset else None
                 if reset and target is None:
                     self._forget_inputs()
+                changes = []
                 if self._stamped and started and not reset:
                     self._wait_for_commands(sim_ns + (steps - 1) * dt_ns)
                     if self._stop:
                         return
-                changes = self._due_commands(sim_ns, steps, dt_ns) \
-                    if self._stamped and started and not reset else []
-                lam, source = self._select_input()
-                if changes and source != SOURCE_LAMBDA:
-                    lam_steps = np.tile(lam, (steps, 1))
-                    for j, lam_j in changes:
-                        lam_steps[j:] = lam_j
-                    self._commands_lambda = lam_j
-                    lam = lam_steps[-1]
-                else:
-                    lam_steps = None
-                    if changes:
-                        self._commands_lambda = changes[-1][1]
+                    changes = self._due_commands(sim_ns, steps, dt_ns)
+                lam, source = self._select_input()   # in force at the chunk's first step
+                lam_steps = None
+                if changes:
+                    if source != SOURCE_LAMBDA:
+                        lam_steps = np.tile(lam, (steps, 1))
+                        for j, lam_j in changes:
+                            lam_steps[j:] = lam_j
+                        lam = lam_steps[-1]
+                    self._commands_lambda = changes[-1][1]
                 rtf = self._rtf
             if source != self._source:
                 self.get_logger().info(f'input: {source}' + (
