@@ -96,3 +96,13 @@ solver:
   # final residual.
   polish_iterations: 6
   polish_from_n: 0.01
+  # When the augmented Lagrangian fails, a feasibility-only search (every equilibrium row
+  # and the gap inequalities, no cost) in the full configuration space (interior nodes as
+  # variables, so that no trial point lacks an equilibrium residual) from the same start,
+  # at most this many evaluations; if it reaches feasibility_tolerance_n the augmented
+  # Lagrangian restarts from there with this initial penalty [1/N^2 in cost units]: large,
+  # so that it slides along the feasible set instead of leaving it (with the default
+  # penalty it left it and failed again on frames 58, 136 and 239 of the corpus; with 1e6
+  # all three converged).
+  feasibility_max_evaluations: 1000
+  rescue_penalty: 1.0e6

@@ -183,7 +183,7 @@ def test_larynx_command_moves_the_larynx(real):
 @needs_basis
 @pytest.mark.parametrize("name, mark, axis", [
     pytest.param("tongue_dorsum", "TD", 1, marks=pytest.mark.xfail(
-        strict=True, reason="issue 4 open: the basis derived from the 79 % of the corpus "
+        strict=True, reason="issue 4 open: the basis derived from the 83 % of the corpus "
         "that fitted has no static equilibrium at one of +-4 SD of tongue_dorsum")),
     ("tongue_tip", "TT", 1),
     pytest.param("tongue_body", "TB", 0, marks=pytest.mark.xfail(
@@ -203,7 +203,8 @@ def test_tongue_commands_move_their_landmark(real, name, mark, axis):
 
 @needs_basis
 @pytest.mark.xfail(strict=True, reason="issue 4 open: along the derived cocontraction "
-                   "direction the static force of 1 of the 36 fibres (HG2) does not rise")
+                   "direction the static force of 6 of the 36 fibres (GG4, HG2, MH1, IL1, "
+                   "VE1, IP) does not rise")
 def test_cocontraction_raises_every_fibre_force(real):
     from vocaltract.factors import static_posture
 

@@ -201,3 +201,42 @@ def test_bad_cost_and_dict(model, fitter, frames):
                                  "incisor": frames[0].mn.tolist(), "larynx_height": None,
                                  "jaw": None, "hyoid": None, "cost": "force"})
     assert obs.larynx_height is None and obs.incisor.shape == (2,)
+
+
+def _surface_observation(model, r):
+    """An observation that the fitted configuration of ``r`` meets exactly: the contour is
+    its upper surface (the 8 nodes and the midpoint of every edge between them), the
+    incisor its MN, the larynx height its larynx DOF. An equilibrium (``r`` itself) exists
+    by construction."""
+    x = model.node_positions_q(r.q)[model.geometry.upper_surface]
+    pts = np.empty((2 * len(x) - 1, 2))
+    pts[0::2], pts[1::2] = x, 0.5 * (x[:-1] + x[1:])
+    k = model.kernel
+    return Observation(contour=pts, incisor=model.landmarks_q(r.q)["MN"],
+                       larynx_height=float(r.q[k.il]))
+
+
+def test_feasibility_search_finds_a_known_equilibrium(model, fitter, fits):
+    """The feasibility search reaches an equilibrium where one exists by construction, and
+    the fit that begins with it converges to one (recomputed here from its lambdas)."""
+    obs = _surface_observation(model, fits[1])
+    found = fitter.minimum_violation(obs, warm=fits[0])
+    assert found["max_violation_n"] < 1e-6, found
+    r = fitter.fit(obs, warm=fits[0], feasibility_first=True)
+    assert r.success, r.message
+    assert "feasibility restart" in r.message
+    assert np.max(np.abs(model.static_forces(r.q, r.lam))) <= 1e-6 * _largest_weight(model)
+
+
+def test_feasibility_search_without_muscle_force_finds_none(fits):
+    """Without muscle force (every f_max scaled by 1e-6) the only equilibrium is the passive
+    one under gravity, millimetres from a fitted contour: the search must stay far from
+    feasible, and the fit must fail saying so."""
+    weak = Model.from_config()
+    weak.kernel.f_max[:] *= 1e-6
+    f = Fitter(weak)
+    obs = _surface_observation(weak, fits[1])
+    found = f.minimum_violation(obs)
+    assert found["max_violation_n"] > 1e-2, found
+    r = f.fit(obs, feasibility_first=True)
+    assert not r.success and "no equilibrium found" in r.message

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from vocaltract.errors import ConfigError
-from vocaltract.fit_corpus import FitsTable, parse_frames, plan_chains, plan_retries
+from vocaltract.fit_corpus import (FitsTable, _successful_neighbour, parse_frames,
+                                   plan_chains, plan_retries)
 
 
 def _table(sentence, done=(), success=()):
@@ -38,15 +39,17 @@ def test_chains_follow_sentences_and_skip_done_frames():
     sentence = [0, 0, 0, 0, 1, 1, 1, 2, 2]
     t = _table(sentence, done=(1, 5), success=(1,))
     chains = plan_chains(t, range(9))
-    got = sorted((c, w is not None) for c, w in chains)
+    got = sorted((c, w is not None) for c, w, _ in chains)
     # frame 1 done and successful: frames 2-3 resume warm from it; frame 5 done but failed:
     # frame 6 starts cold; chains never cross a sentence boundary (3|4, 6|7)
     assert got == [([0], False), ([2, 3], True), ([4], False), ([6], False), ([7, 8], False)]
-    warm = [w for c, w in chains if c == [2, 3]][0]
+    warm = [w for c, w, _ in chains if c == [2, 3]][0]
     np.testing.assert_allclose(warm["lam"], 0.01)
-    assert [len(c) for c, _ in chains] == sorted((len(c) for c, _ in chains), reverse=True)
+    assert [len(c) for c, _, _ in chains] == sorted((len(c) for c, _, _ in chains),
+                                                     reverse=True)
+    assert not any(retry for _, _, retry in chains)
     assert plan_chains(t, range(2, 4)) and all(
-        c[0] >= 2 and c[-1] < 4 for c, _ in plan_chains(t, range(2, 4)))
+        c[0] >= 2 and c[-1] < 4 for c, _, _ in plan_chains(t, range(2, 4)))
     t2 = _table(sentence, done=range(9), success=range(9))
     assert plan_chains(t2, range(9)) == []
 
@@ -55,12 +58,24 @@ def test_retries_run_backwards_from_the_next_success_of_the_sentence():
     sentence = [0, 0, 0, 0, 0, 1, 1, 1, 1]
     ok = (0, 3, 8)
     t = _table(sentence, done=range(9), success=ok)
-    got = sorted((c, float(w["lam"][0])) for c, w in plan_retries(t, range(9)))
+    got = sorted((c, float(w["lam"][0])) for c, w, _ in plan_retries(t, range(9)))
     # 1-2 back from 3; 4 has no success after it in sentence 0 (5 starts sentence 1);
     # 5-7 back from 8
     assert got == [([2, 1], 0.03), ([7, 6, 5], 0.08)]
-    assert [c for c, _ in plan_retries(t, range(0, 3))] == [[2, 1]]
+    assert [c for c, _, _ in plan_retries(t, range(0, 3))] == [[2, 1]]
     assert plan_retries(_table(sentence, done=range(9), success=range(9)), range(9)) == []
+    # forwards: 1-2 and 4 from 3's predecessor 0 and from 3; 5-7 have no success before
+    # them in sentence 1
+    fwd = sorted((c, float(w["lam"][0])) for c, w, _ in plan_retries(t, range(9), False))
+    assert fwd == [([1, 2], 0.0), ([4], 0.03)]
+    assert all(flag for _, _, flag in plan_retries(t, range(9), False))
+
+
+def test_audit_starts_are_the_nearest_successes_of_the_sentence():
+    t = _table([0, 0, 0, 0, 0, 1, 1, 1, 1], done=range(9), success=(0, 3, 8))
+    assert [_successful_neighbour(t.a, 2, s) for s in (-1, 1)] == [0, 3]
+    assert [_successful_neighbour(t.a, 4, s) for s in (-1, 1)] == [3, None]
+    assert [_successful_neighbour(t.a, 5, s) for s in (-1, 1)] == [None, 8]
 
 
 def test_table_file_round_trip(tmp_path):

@@ -10,12 +10,14 @@ import time
 
 import numpy as np
 import pytest
+from dev_basis import development_basis
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.parameter import Parameter
 from ros_helpers import Collector, wait_for, wait_for_subscribers
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
+from vocaltract.commands import load_basis
 from vocaltract.errors import DivergenceError
 from vocaltract.model import Model
 from vocaltract_msgs.msg import ArticulatorState, Commands, Lambda, MeshState, MuscleState
@@ -305,17 +307,11 @@ def test_invalid_parameters_are_refused(make_node, namespace, model, parameters,
 
 # -- commands input, raw-lambda override, start configurations ----------------------------
 
-def make_test_basis(model, path, seed=0):
-    """A command basis for tests only (random orthonormal directions about rest - 2 mm; NOT
-    a fitted basis), saved to ``path`` (a temporary folder); returns (basis, path)."""
-    from vocaltract.commands import CommandBasis
-    q, _ = np.linalg.qr(np.random.default_rng(seed).standard_normal(
-        (len(model.fibre_names), 7)))
-    basis = CommandBasis(tuple(model.fibre_names), model.rest_lengths() - 0.002,
-                         q.T.copy(), np.linspace(0.0005, 0.001, 6), 0.003,
-                         provenance={'test': 'random orthonormal directions'})
-    basis.save(path)
-    return basis, str(path)
+def make_test_basis(model, path):
+    """The development basis of ``tests/dev_basis.py`` (NOT a fitted basis), saved to
+    ``path`` (a temporary folder); returns (basis, path)."""
+    path = development_basis(model, path)
+    return load_basis(path), str(path)
 
 
 def _expected_lambda(basis, amplitudes):

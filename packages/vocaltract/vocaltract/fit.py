@@ -50,10 +50,15 @@ outer DOF (the muscles must hold surface and bones where they are) and the order
 constraints by an augmented Lagrangian whose subproblems are bounded nonlinear least squares
 (scipy ``least_squares``, trust region), with derivatives by the implicit-function theorem;
 a few Newton steps on the equalities finish. A warm start reuses the previous frame's
-configuration, forces, node positions and multipliers. A fit succeeds when the optimiser
-converged, the relative residual is below ``relative_tolerance``, every inequality holds and
-the bones are plausible; otherwise the best point is returned with ``success=False`` and the
-reasons.
+configuration, forces, node positions and multipliers. When the augmented Lagrangian
+fails, a feasibility-only search in the full configuration space (:class:`_FullSpace`: the
+interior nodes become variables, so that no trial point lacks an equilibrium residual) looks
+for an equilibrium from the same start, and the augmented Lagrangian restarts from it with a
+large penalty (:meth:`Fitter.fit`); the same search, run alone, gives the smallest violation
+it finds (:meth:`Fitter.minimum_violation`, ``vocaltract fit-audit``). A fit succeeds when
+the optimiser converged, the relative residual is below ``relative_tolerance``, every
+inequality holds and the bones are plausible; otherwise the best point is returned with
+``success=False`` and the reasons.
 
 The chord-sag constraint (``max_sag_m``) is implemented but disabled in
 ``config/fit.yaml`` (null), see there.
@@ -652,6 +657,72 @@ class _Problem:
         return jac_gap if self.sag2 is None else np.vstack([jac_gap, -self._sag(z)[1]])
 
 
+class _FullSpace:
+    """The equilibrium of one frame in the full configuration space, for the feasibility
+    search of :meth:`Fitter._feasible_point`.
+
+    Variables ``[z, Q_I / mm]``: those of the reduced problem ``prob`` (forces, node arc
+    lengths, free bones) and the interior tongue nodes' coordinates, which the reduced
+    problem solves for. Equalities: every row of ``F(Q, a)`` (eq. A7 at rest), so no trial
+    point lacks a residual: where a fibre at a fixed force would drag a node onto its
+    attachment the reduced problem's inner solve has no solution, here the interior rows
+    are just not yet zero. ``dF/d[z, Q_I] = K dQ/d[z, Q_I] + dF/da`` with ``K = dF/dQ`` by
+    compiled forward differences and ``dF/da = -J_l^T fv(0) f_max``.
+    """
+
+    def __init__(self, prob: _Problem):
+        self.p = prob
+        self.sl_q = slice(prob.nz, prob.nz + prob.I.size)
+        self.nz = self.sl_q.stop
+        self.fscale = np.where(np.isin(prob.all, prob.f.angle_dofs), 1.0 / _TORQUE_ARM_M, 1.0)
+
+    def lift(self, z, q):
+        return np.concatenate([z, q[self.p.I] / _MM])
+
+    def bounds(self, lo, hi):
+        n = self.p.I.size
+        inf = np.full(n, np.inf)
+        return np.concatenate([lo, -inf]), np.concatenate([hi, inf])
+
+    def configuration(self, zf):
+        """``Q`` (ndof,) and ``a`` (36,) N at ``zf``."""
+        p = self.p
+        a, s, b = p.unpack(zf)
+        q = p.f.q_rest.copy()
+        q[p.I] = zf[self.sl_q] * _MM
+        p._prescribe(q, s, b)
+        return q, a
+
+    def eq(self, zf):
+        q, a = self.configuration(zf)
+        return _equilibrium(self.p.k, q, a) * self.fscale
+
+    def eq_jac(self, zf):
+        p, k = self.p, self.p.k
+        q, a = self.configuration(zf)
+        _, kq = _equilibrium_and_jacobian(k, q, a, p.all, p.steps)
+        dq = np.zeros((k.ndof, self.nz))
+        ds = p.dspline(zf[p.sl_s] * _MM) * _MM
+        cols = np.arange(p.sl_s.start, p.sl_s.stop)
+        dq[p.up_dofs[:, 0], cols] = ds[:, 0]
+        dq[p.up_dofs[:, 1], cols] = ds[:, 1]
+        dq[p.b_idx, np.arange(p.sl_b.start, p.sl_b.stop)] = p.b_unit
+        dq[p.I, np.arange(self.sl_q.start, self.sl_q.stop)] = _MM
+        jac = kq @ dq
+        jac[:, p.sl_a] -= system.fibre_jacobian(k, q).T * (p.f.fv0 * k.f_max)
+        return jac * self.fscale[:, None]
+
+
+def _embedding(base: np.ndarray, free: np.ndarray):
+    """``x -> base`` with its ``free`` entries replaced by ``x``: the optimiser's variables
+    (a variable with equal bounds stays fixed at its value in ``base``)."""
+    def full(x):
+        out = base.copy()
+        out[free] = x
+        return out
+    return full
+
+
 @dataclass
 class _Summary:
     """How the optimiser ended (the fields of scipy's result that :meth:`Fitter._result`
@@ -772,11 +843,19 @@ class Fitter:
 
     # ------------------------------------------------------------------ fit
     def fit(self, obs: Observation, warm: FitResult | None = None,
-            cost: str | None = None) -> FitResult:
+            cost: str | None = None, feasibility_first: bool = False) -> FitResult:
         """Fit one frame; never raises for an optimisation failure (``success=False``).
 
         Raises :class:`FitInputError` for a malformed observation or an unknown cost.
         ``warm``: the previous frame's result (configuration, forces, node fractions).
+
+        When the augmented Lagrangian fails, the fit is restarted once from a feasible
+        point: :meth:`_feasible_point` searches for an equilibrium from the same start in
+        the full configuration space, and if it finds one (violation below
+        ``feasibility_tolerance_n``) the augmented Lagrangian minimises the cost again from
+        there, with the penalty ``rescue_penalty`` so that it stays near the feasible set.
+        ``feasibility_first`` skips the first attempt (for frames known to fail from this
+        start, e.g. ``fit-corpus --retry-failed``).
         """
         cost = self.cost if cost is None else cost
         if cost not in COSTS:
@@ -784,6 +863,43 @@ class Fitter:
         obs.validate(self.model, self.params)
         start = time.perf_counter()
         prob = _Problem(self, obs, cost)
+        z0, lo, hi, multipliers = self._start(prob, warm)
+        q0 = prob.q.copy()
+        res = None
+        if not feasibility_first:
+            z, sol = self._optimise(prob, z0, lo, hi, multipliers)
+            z = self._polish(prob, z, lo, hi)
+            res = self._result(prob, z, sol, time.perf_counter() - start)
+            if res.success:
+                return res
+        sp = self.params["solver"]
+        prob.q = q0
+        zf, q, viol = self._feasible_point(prob, z0, lo, hi)
+        if viol < float(sp["feasibility_tolerance_n"]):
+            prob.q = q                       # the inner solves start at the equilibrium
+            z = zf[:prob.nz]
+            mu, nu = np.zeros(prob.P.size), np.zeros(prob.ineq(z).size)
+            z, sol = self._optimise(prob, z, lo, hi, (mu, nu, float(sp["rescue_penalty"])))
+            z = self._polish(prob, z, lo, hi)
+            rescued = self._result(prob, z, sol, time.perf_counter() - start)
+            if rescued.success or res is None:
+                rescued.message += " after a feasibility restart"
+                return rescued
+            res.message += "; the fit from a feasible point failed too"
+        else:
+            note = f"no equilibrium found from the start (violation {viol:.2e} N)"
+            if res is None:             # the best point is the feasibility search's
+                prob.q = q
+                res = self._result(prob, zf[:prob.nz], _Summary(9, note, 0, None), 0.0)
+            else:
+                res.message += f"; {note}"
+        res.solve_time_s = time.perf_counter() - start
+        return res
+
+    def _start(self, prob: _Problem, warm: FitResult | None):
+        """Start point ``z``, bounds and multipliers: the previous frame's configuration,
+        forces, node fractions and multipliers (``warm``), else the rest configuration with
+        every force at 2 % of f_max and the rest node fractions."""
         k = self.model.kernel
         if warm is not None and warm.success and warm.q.shape == (k.ndof,) and \
                 len(warm.arc_fraction) == prob.nu:
@@ -803,9 +919,67 @@ class Fitter:
             # linear elastic problem, which always has one
             z[prob.sl_a] = 0.0
             multipliers = None
-        z, sol = self._optimise(prob, z, lo, hi, multipliers)
-        z = self._polish(prob, z, lo, hi)
-        return self._result(prob, z, sol, time.perf_counter() - start)
+        return z, lo, hi, multipliers
+
+    def _feasible_point(self, prob: _Problem, z: np.ndarray, lo, hi):
+        """Feasibility-only search from ``z``: minimise ``|F|^2 + |min(0, c)|^2`` (every
+        equilibrium row and the gap/sag inequalities, no cost) over the reduced variables
+        and the interior nodes (:class:`_FullSpace`) within the bounds, with scipy's
+        ``least_squares`` (trf, at most ``feasibility_max_evaluations`` evaluations).
+        Returns the reduced variables and interior ``zf``, the configuration ``Q`` and the
+        violation (N, largest |F| row or gap shortfall) at the end."""
+        fs = _FullSpace(prob)
+        prob.strict = False
+        q = prob._eval(z)[0]
+        zf0 = fs.lift(z, q)
+        flo, fhi = fs.bounds(lo, hi)
+        free = fhi > flo
+        full = _embedding(zf0, free)
+
+        def fun(x):
+            x = full(x)
+            return np.concatenate([fs.eq(x), np.minimum(prob.ineq(x), 0.0)])
+
+        def jac(x):
+            x = full(x)
+            act = prob.ineq(x) < 0.0
+            return np.vstack([fs.eq_jac(x), prob.ineq_jac(x) * act[:, None]])[:, free]
+
+        sol = optimize.least_squares(
+            fun, zf0[free], jac=jac, bounds=(flo[free], fhi[free]), method="trf",
+            x_scale=1.0, ftol=1e-15, xtol=1e-15, gtol=1e-15,
+            max_nfev=int(self.params["solver"]["feasibility_max_evaluations"]))
+        zf = np.clip(full(sol.x), flo, fhi)
+        viol = max(float(np.max(np.abs(fs.eq(zf)))),
+                   float(np.max(-prob.ineq(zf), initial=0.0)))
+        return zf, fs.configuration(zf)[0], viol
+
+    def minimum_violation(self, obs: Observation, warm: FitResult | None = None) -> dict:
+        """The smallest equilibrium violation of ``obs`` that :meth:`_feasible_point` finds
+        from ``warm`` (a :class:`FitResult`) or the cold start.
+
+        A violation that stays well above the tolerance from several starts is evidence
+        that the frame has no static equilibrium under its constraints with the muscles'
+        force ranges (not a proof: the search is local). Returns ``max_violation_n`` (N;
+        rotation rows as N at ``_TORQUE_ARM_M``), the DOF where the equilibrium rows are
+        farthest from zero (``worst_dof``: "node N x|y" or a bony DOF) and ``at_f_max``,
+        the fibres at their maximal force.
+        """
+        obs.validate(self.model, self.params)
+        prob = _Problem(self, obs, self.cost)
+        z, lo, hi, _ = self._start(prob, warm)
+        zf, _, viol = self._feasible_point(prob, z, lo, hi)
+        k = self.model.kernel
+        e = np.abs(_FullSpace(prob).eq(zf))
+        dof = int(np.argmax(e))
+        if dof >= k.ij:
+            where = BONE_DOFS[dof - k.ij]
+        else:
+            node = int(np.flatnonzero(k.node_dof == dof - dof % 2)[0])
+            where = f"node {node} {'xy'[dof % 2]}"
+        return {"max_violation_n": viol, "worst_dof": where,
+                "at_f_max": [n for n, v in zip(self.model.fibre_names, zf[prob.sl_a])
+                             if v > 1 - 1e-6]}
 
     def _optimise(self, prob: _Problem, z: np.ndarray, lo, hi, start=None):
         """Augmented-Lagrangian minimisation of the cost subject to ``F_P = 0`` and the
@@ -836,11 +1010,7 @@ class Fitter:
         last = np.inf
         free = hi > lo                       # a variable with equal bounds stays fixed
         z = z.copy()
-
-        def full(x):
-            out = z.copy()
-            out[free] = x
-            return out
+        full = _embedding(z, free)
 
         def fun(x):
             x = full(x)

@@ -7,10 +7,12 @@ every frame warm-started from the previous frame's successful fit; chains are sp
 (``data/fits/corpus_{cost}.npz``) has one row per corpus frame and a ``done`` mask; it is
 rewritten every :data:`CHECKPOINT_FRAMES` frames or :data:`CHECKPOINT_S` seconds, and a rerun
 skips the frames already done (the same cost, corpus and model configuration are required;
-``--restart`` starts afresh). ``--retry-failed`` then gives every failed frame a second
-start: each run of failed frames of a sentence that a successful frame follows is fitted
-again backwards in time, warm-started from that frame (a frame that still fails keeps its
-first result). Arrays (n = 519 rows):
+``--restart`` starts afresh). ``--retry-failed`` then gives every failed frame two more
+starts, each beginning with the fitter's feasibility search (``Fitter.fit(...,
+feasibility_first=True)``): each run of failed frames of a sentence that a successful frame
+follows is fitted again backwards in time, warm-started from that frame; then each run
+still failed that a successful frame precedes, forwards from it (a frame that still fails
+keeps its first result). Arrays (n = 519 rows):
 
 - ``done``, ``success`` (bool), ``message`` (str), ``sentence`` (int), ``time_s``;
 - ``lam`` (n, 36) m, ``q`` (n, ndof) (m, rad), ``landmarks`` (n, 4, 2) m (``landmark_names``
@@ -239,18 +241,19 @@ def _row(model, res) -> dict:
 
 
 def _fit_chain(task) -> int:
-    """Fit frames ``indices`` in order; warm from ``warm_row`` (dict) or cold. Rows go to the
-    result queue as (index, row)."""
+    """Fit frames ``indices`` in order; warm from ``warm_row`` (dict) or cold; ``retry``:
+    each fit begins with the feasibility search. Rows go to the result queue as (index,
+    row)."""
     from .fit import Observation
 
-    indices, warm_row = task
+    indices, warm_row, retry = task
     model, fitter = _W["model"], _W["fitter"]
     warm = _result_from_row(warm_row) if warm_row is not None else None
     for i in indices:
         frame = _W["corpus"].frame(i, _W["table"])
         try:
             obs = Observation.from_corpus_frame(frame)
-            res = fitter.fit(obs, warm=warm)
+            res = fitter.fit(obs, warm=warm, feasibility_first=retry)
             row = _row(model, res)
         except Exception as exc:                # noqa: BLE001 -- recorded, not hidden:
             # a frame the fitter refuses (FitInputError) or a numerical breakdown is a
@@ -272,18 +275,20 @@ def _warm_row(a: dict, p: int) -> dict:
     return warm
 
 
-def plan_retries(table: FitsTable, frames: range) -> list[tuple[list[int], dict]]:
-    """Runs of failed frames of one sentence (within ``frames``) followed by a successful
-    frame of the same sentence, each in backward order with that frame's stored row."""
+def plan_retries(table: FitsTable, frames: range, backward: bool = True
+                 ) -> list[tuple[list[int], dict, bool]]:
+    """Runs of failed frames of one sentence (within ``frames``) followed (``backward``) or
+    preceded by a successful frame of the same sentence, each ordered away from that frame,
+    with its stored row and the retry flag of :func:`_fit_chain`."""
     a = table.a
     failed = [i for i in frames if a["done"][i] and not a["success"][i]]
     out, run = [], []
     for i in failed + [None]:
         if run and (i is None or i != run[-1] + 1 or a["sentence"][i] != a["sentence"][run[0]]):
-            nxt = run[-1] + 1
-            if nxt < a["done"].size and a["done"][nxt] and a["success"][nxt] and \
-                    a["sentence"][nxt] == a["sentence"][run[0]]:
-                out.append((run[::-1], _warm_row(a, nxt)))
+            nb = run[-1] + 1 if backward else run[0] - 1
+            if 0 <= nb < a["done"].size and a["done"][nb] and a["success"][nb] and \
+                    a["sentence"][nb] == a["sentence"][run[0]]:
+                out.append((run[::-1] if backward else run, _warm_row(a, nb), True))
             run = []
         if i is not None:
             run.append(i)
@@ -291,7 +296,8 @@ def plan_retries(table: FitsTable, frames: range) -> list[tuple[list[int], dict]
     return out
 
 
-def plan_chains(table: FitsTable, frames: range) -> list[tuple[list[int], dict | None]]:
+def plan_chains(table: FitsTable, frames: range
+                ) -> list[tuple[list[int], dict | None, bool]]:
     """Contiguous runs of not-yet-done frames of one sentence, each with the stored row of
     the frame just before it (same sentence, done, successful) to warm-start from."""
     a = table.a
@@ -310,7 +316,7 @@ def plan_chains(table: FitsTable, frames: range) -> list[tuple[list[int], dict |
         warm = None
         if p >= 0 and a["done"][p] and a["success"][p] and a["sentence"][p] == a["sentence"][c[0]]:
             warm = _warm_row(a, p)
-        out.append((c, warm))
+        out.append((c, warm, False))
     out.sort(key=lambda t: -len(t[0]))       # longest first: better load balance
     return out
 
@@ -358,28 +364,31 @@ def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
                 "python": platform.python_version(), "numpy": np.__version__,
                 "frame_ranges": [f"{rng.start}:{rng.stop}"],
                 "warm_start": "last successful frame of the same sentence, else cold; "
-                              "with --retry-failed, failed frames again backwards from "
-                              "the next successful frame"}
+                              "with --retry-failed, failed frames again (feasibility "
+                              "search first) backwards from the next successful frame, "
+                              "then forwards from the previous one"}
         table = FitsTable.empty(n, model.ndof, model.fibre_names, BONE_DOFS, model.kernel.ij,
                                 len(model.geometry.upper_surface), corpus.sentence,
                                 corpus.times, prov)
-    for retry in (False, True) if retry_failed else (False,):
-        _run_chains(table, plan_retries(table, rng) if retry else plan_chains(table, rng),
-                    cost, out, jobs, progress, retry)
+    _run_chains(table, plan_chains(table, rng), cost, out, jobs, progress, None)
+    if retry_failed:
+        for direction in ("backward", "forward"):
+            _run_chains(table, plan_retries(table, rng, direction == "backward"), cost, out,
+                        jobs, progress, direction)
     return table
 
 
 def _run_chains(table: FitsTable, chains: list, cost: str, out: Path, jobs: int | None,
-                progress: bool, retry: bool) -> None:
-    """Fit ``chains`` (of :func:`plan_chains` or, ``retry``, :func:`plan_retries`) into
-    ``table`` with ``jobs`` processes, saving it to ``out`` on the way and at the end. A
-    retried frame is stored only when it succeeds."""
+                progress: bool, retry: str | None) -> None:
+    """Fit ``chains`` (of :func:`plan_chains` or, ``retry`` "backward" | "forward", of
+    :func:`plan_retries`) into ``table`` with ``jobs`` processes, saving it to ``out`` on
+    the way and at the end. A retried frame is stored only when it succeeds."""
     from tqdm import tqdm
 
-    todo = sum(len(c) for c, _ in chains)
+    todo = sum(len(c) for c, _, _ in chains)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(chains) or 1))
-    kind = "retry_failed" if retry else "last_run"
-    what = "failed frames to retry backwards" if retry else "frames"
+    kind = f"retry_failed_{retry}" if retry else "last_run"
+    what = f"failed frames to retry {retry}s" if retry else "frames"
     if todo == 0:
         print(f"fit-corpus: no {what} to fit in {out}", file=sys.stderr)
         return
@@ -387,7 +396,7 @@ def _run_chains(table: FitsTable, chains: list, cost: str, out: Path, jobs: int 
                               "git_commit": git_commit()}
     print(f"fit-corpus: {todo} {what} in {len(chains)} sentence chains, cost {cost}, "
           f"{jobs} process(es) -> {out}", file=sys.stderr)
-    bar = tqdm(total=todo, desc=f"fit-corpus ({cost}{', retry' if retry else ''})",
+    bar = tqdm(total=todo, desc=f"fit-corpus ({cost}{', retry ' + retry if retry else ''})",
                unit="frame", file=sys.stderr, disable=not progress, smoothing=0.1)
     last_save, since_save, received, rescued = time.monotonic(), 0, 0, 0
     t0 = time.monotonic()
@@ -396,7 +405,7 @@ def _run_chains(table: FitsTable, chains: list, cost: str, out: Path, jobs: int 
         nonlocal last_save, since_save, received, rescued
         if not retry or row.get("success"):
             table.store(i, row)
-            rescued += retry
+            rescued += retry is not None
         received += 1
         since_save += 1
         n_ok = int((table.a["done"] & table.a["success"]).sum())
@@ -471,6 +480,162 @@ def cmd_fit_corpus(args) -> int:
     else:
         print(_format_summary(s))
         print(f"wall time {s['wall_time_s']:.1f} s; wrote {s['out']}")
+    return 0
+
+
+# ---------------------------------------------------------------------- fit-audit
+def _successful_neighbour(a: dict, i: int, step: int) -> int | None:
+    """The nearest successful frame of ``i``'s sentence in direction ``step`` (+-1)."""
+    j = i + step
+    while 0 <= j < a["done"].size and a["sentence"][j] == a["sentence"][i]:
+        if a["done"][j] and a["success"][j]:
+            return j
+        j += step
+    return None
+
+
+def _audit_frame(task) -> dict:
+    """:meth:`Fitter.minimum_violation` of frame ``i`` from each start (a stored row's
+    frame index, or None for the cold start), stopping at the first equilibrium."""
+    from .fit import Observation
+
+    i, starts, rows, tol = task
+    obs = Observation.from_corpus_frame(_W["corpus"].frame(i, _W["table"]))
+    out = {"frame": int(i), "starts": []}
+    for start, row in zip(starts, rows):
+        warm = _result_from_row(row) if row is not None else None
+        t0 = time.perf_counter()
+        found = _W["fitter"].minimum_violation(obs, warm=warm)
+        found.update(start=start, time_s=time.perf_counter() - t0)
+        out["starts"].append(found)
+        if found["max_violation_n"] < tol:
+            break
+    out["min_violation_n"] = min(s["max_violation_n"] for s in out["starts"])
+    return out
+
+
+def audit_failures(cost: str = "cocontraction", fits: str | Path | None = None,
+                   jobs: int | None = None, progress: bool = True) -> dict:
+    """Search every failed frame of a fits file for an equilibrium (the fitter's
+    feasibility search, :meth:`vocaltract.fit.Fitter.minimum_violation`) from the stored
+    fits of the nearest successful frames before and after it in its sentence and from
+    the cold start. A frame where one is found failed for the optimiser's sake; one where
+    none is found from any start probably has no static equilibrium meeting its
+    observation within the muscles' force ranges (the search is local)."""
+    from tqdm import tqdm
+
+    from .fit import load_fit_parameters
+
+    table = FitsTable.load(fits or DEFAULT_FITS[cost])
+    a = table.a
+    tol = float(load_fit_parameters()["solver"]["feasibility_tolerance_n"])
+    tasks = []
+    for i in np.flatnonzero(a["done"] & ~a["success"]):
+        starts = [j for j in (_successful_neighbour(a, i, -1), _successful_neighbour(a, i, 1))
+                  if j is not None]
+        tasks.append((int(i), [int(j) for j in starts] + [None],
+                      [_warm_row(a, j) for j in starts] + [None], tol))
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks) or 1))
+    bar = tqdm(total=len(tasks), desc=f"fit-audit ({cost})", unit="frame", file=sys.stderr,
+               disable=not progress)
+    frames = []
+    if jobs == 1:
+        _init_worker(cost, None)
+        for t in tasks:
+            frames.append(_audit_frame(t))
+            bar.update(1)
+    else:
+        with mp.get_context("fork").Pool(jobs, initializer=_init_worker,
+                                         initargs=(cost, None)) as pool:
+            for r in pool.imap_unordered(_audit_frame, tasks):
+                frames.append(r)
+                bar.update(1)
+    bar.close()
+    frames.sort(key=lambda r: r["frame"])
+    infeasible = [r for r in frames if r["min_violation_n"] >= tol]
+    worst = {}
+    for r in infeasible:
+        w = min(r["starts"], key=lambda s: s["max_violation_n"])["worst_dof"]
+        worst[w] = worst.get(w, 0) + 1
+    v = np.array([r["min_violation_n"] for r in infeasible])
+    return {"cost": cost, "frames": int(a["done"].size), "failed": len(frames),
+            "equilibrium_found": len(frames) - len(infeasible),
+            "no_equilibrium_found": len(infeasible), "tolerance_n": tol,
+            "violation_n": None if v.size == 0 else
+            {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())},
+            "worst_dof": dict(sorted(worst.items(), key=lambda kv: -kv[1])),
+            "date": _now(), "git_commit": git_commit(), "per_frame": frames}
+
+
+def plot_audit(report: dict, fits: str | Path | None, path: str | Path) -> Path:
+    """Per-frame figure of a :func:`audit_failures` report: the smallest violation found
+    (N, log scale) of every failed frame against its frame index, the tolerance, and the
+    successful frames as ticks; sentences shaded alternately."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    a = FitsTable.load(fits or DEFAULT_FITS[report["cost"]]).a
+    tol = report["tolerance_n"]
+    fig, ax = plt.subplots(figsize=(10, 3.6))
+    for k in np.unique(a["sentence"])[::2]:
+        idx = np.flatnonzero(a["sentence"] == k)
+        ax.axvspan(idx[0] - 0.5, idx[-1] + 0.5, color="0.93", lw=0)
+    f = report["per_frame"]
+    x = np.array([r["frame"] for r in f])
+    v = np.array([max(r["min_violation_n"], 1e-14) for r in f])
+    none = v >= tol
+    ax.semilogy(x[none], v[none], "o", ms=3.5, color="tab:red",
+                label=f"no equilibrium found ({none.sum()})")
+    ax.semilogy(x[~none], v[~none], "o", ms=3.5, color="tab:blue",
+                label=f"equilibrium found, fit failed ({(~none).sum()})")
+    ok = np.flatnonzero(a["done"] & a["success"])
+    ax.plot(ok, np.full(ok.size, 3e-14), "|", color="tab:green", ms=6,
+            label=f"successful fit ({ok.size})")
+    ax.axhline(tol, color="k", lw=0.8, ls="--", label=f"tolerance {tol:g} N")
+    ax.set_xlabel("corpus frame (sentences shaded alternately)")
+    ax.set_ylabel("smallest violation found (N)")
+    ax.set_title(f"fit-audit ({report['cost']} cost): equilibrium search on the failed frames")
+    ax.set_xlim(-1, a["done"].size)
+    ax.legend(loc="center left", fontsize=8, framealpha=0.9)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _format_audit(r: dict) -> str:
+    lines = [f"fit-audit ({r['cost']}): {r['failed']} failed of {r['frames']} frames; an "
+             f"equilibrium was found for {r['equilibrium_found']}, none for "
+             f"{r['no_equilibrium_found']} (from the neighbours' fits and cold)"]
+    if r["violation_n"]:
+        v = r["violation_n"]
+        lines.append(f"  smallest violation where none was found: median {v['median']:.3g} N, "
+                     f"range {v['min']:.3g}-{v['max']:.3g} N")
+        lines.append("  where: " + ", ".join(f"{k} x{n}" for k, n in r["worst_dof"].items()))
+    return "\n".join(lines)
+
+
+def cmd_fit_audit(args) -> int:
+    try:
+        report = audit_failures(args.cost, args.fits, args.jobs, not args.no_progress)
+    except VocalTractError as exc:
+        return _refuse(exc)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(report, indent=1) + "\n")
+    if args.plot:
+        plot_audit(report, args.fits, args.plot)
+    if args.json:
+        json.dump(report, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(_format_audit(report))
+        for f in (args.out, args.plot):
+            if f:
+                print(f"wrote {f}")
     return 0
 
 
@@ -583,7 +748,7 @@ def cmd_derive_commands(args) -> int:
 
 
 def register(sub) -> None:
-    """Add ``fit-corpus`` and ``derive-commands`` to the ``vocaltract`` CLI."""
+    """Add ``fit-corpus``, ``fit-audit`` and ``derive-commands`` to the ``vocaltract`` CLI."""
     p = sub.add_parser("fit-corpus", help="fit lambda to every corpus frame (resumable)")
     p.add_argument("--cost", choices=COSTS, default="cocontraction")
     p.add_argument("--out", help="output .npz (default data/fits/corpus_{cost}.npz)")
@@ -594,11 +759,24 @@ def register(sub) -> None:
                    help="ignore an existing output file and refit from scratch")
     p.add_argument("--retry-failed", action="store_true",
                    help="then refit each run of failed frames backwards, warm-started from "
-                        "the successful frame after it (a frame still failing keeps its "
-                        "first result)")
+                        "the successful frame after it, then forwards from the one before "
+                        "it, each fit beginning with a feasibility search (a frame still "
+                        "failing keeps its first result)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=cmd_fit_corpus)
+
+    p = sub.add_parser("fit-audit",
+                       help="search the failed frames of the corpus fits for an equilibrium")
+    p.add_argument("--cost", choices=COSTS, default="cocontraction")
+    p.add_argument("--fits", help="fits file (default data/fits/corpus_{cost}.npz)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="worker processes (default: all cores)")
+    p.add_argument("--out", help="also write the report (per frame) to this JSON file")
+    p.add_argument("--plot", help="also plot the smallest violation per frame to this PNG")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    p.set_defaults(func=cmd_fit_audit)
 
     p = sub.add_parser("derive-commands",
                        help="two-step factor analysis of the corpus fits -> command basis")
