@@ -451,18 +451,30 @@ def test_raw_lambda_overrides_commands_then_times_out(make_node, namespace, mode
         return muscles.messages and np.allclose(muscles.messages[-1].lambda_m, lam, rtol=0,
                                                 atol=1e-12)
 
+    def first_since(n0, lam):
+        """Index of the first muscle_state from message n0 on with lambda ``lam``, or None
+        (the probe may take a burst of messages at once, so the last one can skip past the
+        override)."""
+        for i, m in enumerate(muscles.messages[n0:]):
+            if np.allclose(m.lambda_m, lam, rtol=0, atol=1e-12):
+                return n0 + i
+        return None
+
     # Commands keep coming (as from a commander) during the whole test.
     timer = probe.create_timer(0.02, lambda: commands.publish(_commands_msg(a)))
     wait_for(lambda: last_is(from_commands), what='the commands lambda')
     raw = model.rest_lengths() * 0.96
-    lambdas.publish(_lambda_msg(model.fibre_names, raw))
-    wait_for(lambda: last_is(raw), what='the raw lambda override')
-    assert sim.input_source == 'lambda'
+    n0 = len(muscles.messages)
     start = time.monotonic()
-    # No more Lambda messages: back to the commands after lambda_timeout_s (wall).
-    wait_for(lambda: last_is(from_commands), what='the commands again')
-    assert time.monotonic() - start >= 0.25  # not before the time-out (less a chunk)
+    lambdas.publish(_lambda_msg(model.fibre_names, raw))
+    wait_for(lambda: first_since(n0, raw) is not None, what='the raw lambda override')
+    # No more Lambda messages: back to the commands after lambda_timeout_s (wall time from
+    # the message's arrival, which is after `start`).
+    wait_for(lambda: first_since(first_since(n0, raw), from_commands) is not None,
+             what='the commands again')
+    assert time.monotonic() - start >= 0.3  # not before the time-out
     assert sim.input_source == 'commands'
+    assert sim.statistics()['lambda_accepted'] == 1
     # lambda_timeout_s = 0: raw lambda stays in force while commands keep coming.
     sim.set_parameters([Parameter('lambda_timeout_s', value=0.0)])
     lambdas.publish(_lambda_msg(model.fibre_names, raw))
