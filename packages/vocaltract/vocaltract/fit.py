@@ -432,7 +432,10 @@ class _Problem:
         self.sl_s = slice(self.nf, self.nf + self.nu)
         self.sl_b = slice(self.nf + self.nu, self.nf + self.nu + self.nb)
         self.nz = self.sl_b.stop
-        self.fscale = np.where(np.isin(self.P, fitter.angle_dofs), 1.0 / _TORQUE_ARM_M, 1.0)
+        # equality rows in N: rotation rows (N m) as the force at _TORQUE_ARM_M
+        self.row_scale = np.where(np.isin(self.all, fitter.angle_dofs),
+                                  1.0 / _TORQUE_ARM_M, 1.0)
+        self.fscale = self.row_scale[self.P]
         self.gap = fitter.rest_gap * p["contour"]["min_gap_fraction_of_rest"] * \
             self.length / fitter.rest_length
         sag = p["contour"].get("max_sag_m")
@@ -520,16 +523,10 @@ class _Problem:
         g, kq = self._jacobian(q, a)
         jl = system.fibre_jacobian(self.k, q)
         length, _ = system.fibre_kinematics(self.k, q, np.zeros(self.k.ndof))
-        # dQ/dtheta (ndof, ntheta)
         ntheta = self.nz
-        dq_p = np.zeros((self.k.ndof, ntheta))
-        ds = self.dspline(s) * _MM
-        for i in range(self.nu):
-            dq_p[self.up_dofs[i, 0], self.nf + i] = ds[i, 0]
-            dq_p[self.up_dofs[i, 1], self.nf + i] = ds[i, 1]
-        dq_p[self.b_idx, np.arange(self.sl_b.start, self.sl_b.stop)] = self.b_unit
+        dq_p = self.prescribed_dq(s, ntheta)
         df_a = np.zeros((self.k.ndof, ntheta))
-        df_a[:, :self.nf] = -(jl.T * (self.f.fv0 * self.k.f_max))
+        df_a[:, self.sl_a] = self.force_jacobian(jl)
         rhs = kq[I] @ dq_p + df_a[I]
         if self._lu is None:
             dqi = np.zeros((I.size, ntheta))
@@ -545,6 +542,22 @@ class _Problem:
             if len(self._cache) > _CACHE_SIZE:
                 self._cache.popitem(last=False)
         return out
+
+    def prescribed_dq(self, s, ncols):
+        """``dQ_P/dz`` (ndof, ncols): the upper nodes' coordinates along the spline's
+        tangents at arc lengths ``s`` (m) in the ``s`` columns, the free bones (their units)
+        in the bone columns; zero elsewhere."""
+        dq = np.zeros((self.k.ndof, ncols))
+        ds = self.dspline(s) * _MM
+        cols = np.arange(self.sl_s.start, self.sl_s.stop)
+        dq[self.up_dofs[:, 0], cols] = ds[:, 0]
+        dq[self.up_dofs[:, 1], cols] = ds[:, 1]
+        dq[self.b_idx, np.arange(self.sl_b.start, self.sl_b.stop)] = self.b_unit
+        return dq
+
+    def force_jacobian(self, jl):
+        """``dF/d(a / f_max)`` (ndof, 36) of eq. (A7) at rest: ``-J_l^T fv(0) f_max``."""
+        return -(jl.T * (self.f.fv0 * self.k.f_max))
 
     def _inner(self, q, a) -> bool:
         """Newton on the inner rows ``F_I(Q) = 0`` in place, with the factored ``K_II`` of
@@ -674,7 +687,6 @@ class _FullSpace:
         self.p = prob
         self.sl_q = slice(prob.nz, prob.nz + prob.I.size)
         self.nz = self.sl_q.stop
-        self.fscale = np.where(np.isin(prob.all, prob.f.angle_dofs), 1.0 / _TORQUE_ARM_M, 1.0)
 
     def lift(self, z, q):
         return np.concatenate([z, q[self.p.I] / _MM])
@@ -695,22 +707,17 @@ class _FullSpace:
 
     def eq(self, zf):
         q, a = self.configuration(zf)
-        return _equilibrium(self.p.k, q, a) * self.fscale
+        return _equilibrium(self.p.k, q, a) * self.p.row_scale
 
     def eq_jac(self, zf):
         p, k = self.p, self.p.k
         q, a = self.configuration(zf)
         _, kq = _equilibrium_and_jacobian(k, q, a, p.all, p.steps)
-        dq = np.zeros((k.ndof, self.nz))
-        ds = p.dspline(zf[p.sl_s] * _MM) * _MM
-        cols = np.arange(p.sl_s.start, p.sl_s.stop)
-        dq[p.up_dofs[:, 0], cols] = ds[:, 0]
-        dq[p.up_dofs[:, 1], cols] = ds[:, 1]
-        dq[p.b_idx, np.arange(p.sl_b.start, p.sl_b.stop)] = p.b_unit
+        dq = p.prescribed_dq(zf[p.sl_s] * _MM, self.nz)
         dq[p.I, np.arange(self.sl_q.start, self.sl_q.stop)] = _MM
         jac = kq @ dq
-        jac[:, p.sl_a] -= system.fibre_jacobian(k, q).T * (p.f.fv0 * k.f_max)
-        return jac * self.fscale[:, None]
+        jac[:, p.sl_a] += p.force_jacobian(system.fibre_jacobian(k, q))
+        return jac * p.row_scale[:, None]
 
 
 def _embedding(base: np.ndarray, free: np.ndarray):

@@ -275,6 +275,13 @@ def _warm_row(a: dict, p: int) -> dict:
     return warm
 
 
+def _warm_start_frame(a: dict, j: int, i: int) -> bool:
+    """Whether frame ``j`` can warm-start frame ``i``: it exists, was fitted successfully
+    and belongs to the same sentence."""
+    return 0 <= j < a["done"].size and bool(a["done"][j] and a["success"][j]) and \
+        a["sentence"][j] == a["sentence"][i]
+
+
 def plan_retries(table: FitsTable, frames: range, backward: bool = True
                  ) -> list[tuple[list[int], dict, bool]]:
     """Runs of failed frames of one sentence (within ``frames``) followed (``backward``) or
@@ -286,8 +293,7 @@ def plan_retries(table: FitsTable, frames: range, backward: bool = True
     for i in failed + [None]:
         if run and (i is None or i != run[-1] + 1 or a["sentence"][i] != a["sentence"][run[0]]):
             nb = run[-1] + 1 if backward else run[0] - 1
-            if 0 <= nb < a["done"].size and a["done"][nb] and a["success"][nb] and \
-                    a["sentence"][nb] == a["sentence"][run[0]]:
+            if _warm_start_frame(a, nb, run[0]):
                 out.append((run[::-1] if backward else run, _warm_row(a, nb), True))
             run = []
         if i is not None:
@@ -314,7 +320,7 @@ def plan_chains(table: FitsTable, frames: range
     for c in chains:
         p = c[0] - 1
         warm = None
-        if p >= 0 and a["done"][p] and a["success"][p] and a["sentence"][p] == a["sentence"][c[0]]:
+        if _warm_start_frame(a, p, c[0]):
             warm = _warm_row(a, p)
         out.append((c, warm, False))
     out.sort(key=lambda t: -len(t[0]))       # longest first: better load balance
@@ -488,7 +494,7 @@ def _successful_neighbour(a: dict, i: int, step: int) -> int | None:
     """The nearest successful frame of ``i``'s sentence in direction ``step`` (+-1)."""
     j = i + step
     while 0 <= j < a["done"].size and a["sentence"][j] == a["sentence"][i]:
-        if a["done"][j] and a["success"][j]:
+        if _warm_start_frame(a, j, i):
             return j
         j += step
     return None
