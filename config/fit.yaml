@@ -31,7 +31,8 @@ equilibrium:
   # force term (passive elastic + gravity, contact, muscles) at the solution [-]
   # (issue 4: 1e-6).
   relative_tolerance: 1.0e-6
-  # Forward finite-difference steps of dF/dQ (analytic in the forces): translation [m],
+  # Forward finite-difference steps of dF/dQ where it is not analytic (the bones' columns
+  # and each tongue node's palate contact; linear in the forces a): translation [m],
   # rotation [rad]. Truncation ~ step * dK/dQ, round-off ~ 1e-16 * F / step: both < 1e-7 N.
   fd_step_m: 1.0e-8
   fd_step_rad: 1.0e-7

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 import yaml
 
-from vocaltract import corpus, maeda, system
-from vocaltract.fit import FitInputError, Fitter, Observation
+from vocaltract import contact, corpus, maeda, system
+from vocaltract.fit import (FitInputError, Fitter, Observation, _equilibrium,
+                            _equilibrium_and_jacobian)
 from vocaltract.model import BONE_DOFS, Model
 from vocaltract.paths import CONFIG_DIR
 
@@ -240,3 +241,37 @@ def test_feasibility_search_without_muscle_force_finds_none(fits):
     assert found["max_violation_n"] > 1e-2, found
     r = f.fit(obs, feasibility_first=True)
     assert not r.success and "no equilibrium found" in r.message
+
+
+def test_static_jacobian_matches_central_differences(model, fitter):
+    """The fitter's dF/dQ (analytic on the tongue nodes' columns, forward differences on
+    the bones' and in the contact) against central differences of the forces F(Q, a) of
+    eq. (A7) at rest, on displaced poses with random forces, stretched fibres and a node
+    pressed 1 mm into the palate (well past the penalty's rounding, so that the central
+    differences do not straddle its onset)."""
+    k = model.kernel
+    rng = np.random.default_rng(3)
+    angle = np.isin(np.arange(k.ndof), fitter.angle_dofs)
+    steps = np.where(angle, 1e-7, 1e-8)
+    node = fitter.upper[4]
+    for _ in range(3):
+        q = model.rest_configuration()
+        q[:k.ij] += rng.normal(scale=1e-3, size=k.ij)
+        q[k.ij:k.ij + 2] += rng.uniform([-2e-3, -0.2], [5e-3, 0.05])
+        q[k.ih:k.ih + 3] += rng.uniform([-3e-3, -3e-3, -0.2], [3e-3, 3e-3, 0.2])
+        q[k.il] += rng.uniform(-5e-3, 5e-3)
+        d = k.node_dof[node]
+        c, s, _ = contact.closest_point(q[d:d + 2], k.seg_a, k.seg_b, k.seg_n)
+        q[d:d + 2] = c - 1e-3 * np.sign(s) * (q[d:d + 2] - c) / abs(s)
+        a = rng.uniform(0.0, 0.3, k.n_fibres) * k.f_max
+        assert np.abs(model.contact_forces(model.state_from(q))[node]).max() > 1.0
+        length, _ = system.fibre_kinematics(k, q, np.zeros_like(q))
+        assert np.any(length > k.l_rest)            # the passive stiffness takes part
+        _, jac = _equilibrium_and_jacobian(k, q, a, steps)
+        ref = np.empty_like(jac)
+        for col in range(k.ndof):
+            h = 1e-6 if angle[col] else 1e-7
+            e = np.zeros(k.ndof)
+            e[col] = h
+            ref[:, col] = (_equilibrium(k, q + e, a) - _equilibrium(k, q - e, a)) / (2 * h)
+        assert np.abs(jac - ref).max() <= 1e-5 * np.abs(ref).max()

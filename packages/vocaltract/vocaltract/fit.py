@@ -43,8 +43,9 @@ Solver (reduced space, :class:`_Problem`): the upper nodes' coordinates follow f
 and every bony DOF is an outer quantity, fixed where observed (MN gives the jaw's two DOF
 through :meth:`Fitter.jaw_from_incisor`) and a bounded variable where not (the plausible
 ranges). For given outer variables the interior tongue nodes are solved from their own
-equilibrium rows by Newton's method (compiled forward-difference ``dF/dQ``, continuation in
-steps of <= 2 mm from the last converged configuration); held by the tongue's elasticity,
+equilibrium rows by Newton's method (``dF/dQ`` analytic on the tongue nodes' columns,
+compiled forward differences on the bones' and in the palate contact; continuation in steps
+of <= 2 mm from the last converged configuration); held by the tongue's elasticity,
 that solve is well posed. The cost is then minimised subject to the equilibrium rows of the
 outer DOF (the muscles must hold surface and bones where they are) and the ordering/gap
 constraints by an augmented Lagrangian whose subproblems are bounded nonlinear least squares
@@ -345,19 +346,39 @@ def polyline_distances(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def _equilibrium_and_jacobian(kern, q, a, cols, steps):
-    """``F(Q, a)`` (ndof,) of eq. (A7) at rest and forward differences ``dF/dQ[:, cols]``."""
+def _equilibrium_and_jacobian(kern, q, a, steps):
+    """``F(Q, a)`` (ndof,) of eq. (A7) at rest and ``dF/dQ`` (ndof, ndof).
+
+    The columns of the free tongue nodes are analytic (:func:`system.linearised_matrix`:
+    ``-K`` of the tongue FE and the fibres, exact there) plus forward differences of each
+    node's own palate contact force; the bony columns (whose point Jacobians rotate) are
+    forward differences of the whole ``F`` with ``steps`` (ndof,), m or rad.
+    """
     zero = np.zeros(kern.ndof)
     base, _, _ = system.forces(kern, q, zero, a, True, True)
-    jac = np.empty((kern.ndof, cols.size))
+    jac = -system.linearised_matrix(kern, q, zero, a, 0.0, 0.0, 1.0, False)
+    for i in kern.contact_nodes:
+        d = kern.node_dof[i]
+        if d < 0:
+            continue                               # attached: a bony column below
+        fx, fy, _, _, _, _ = contact.node_contact(
+            q[d], q[d + 1], kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
+            kern.contact_width, kern.contact_cutoff)
+        for c in range(2):
+            h = steps[d + c]
+            px, py = q[d] + (h if c == 0 else 0.0), q[d + 1] + (h if c == 1 else 0.0)
+            gx, gy, _, _, _, _ = contact.node_contact(
+                px, py, kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
+                kern.contact_width, kern.contact_cutoff)
+            jac[d, d + c] += (gx - fx) / h
+            jac[d + 1, d + c] += (gy - fy) / h
     qq = q.copy()
-    for j in range(cols.size):
-        c = cols[j]
-        qq[c] = q[c] + steps[j]
+    for c in range(kern.ij, kern.ndof):
+        qq[c] = q[c] + steps[c]
         g, _, _ = system.forces(kern, qq, zero, a, True, True)
         qq[c] = q[c]
         for i in range(kern.ndof):
-            jac[i, j] = (g[i] - base[i]) / steps[j]
+            jac[i, c] = (g[i] - base[i]) / steps[c]
     return base, jac
 
 
@@ -383,7 +404,7 @@ class _Problem:
     are slack has no equilibrium near the observed one). The remaining equality
     constraints are the equilibrium rows ``F_P = 0`` (the muscles must hold the surface and
     the bones where they are). Derivatives by the implicit-function theorem on the full
-    ``K = dF/dQ`` (compiled forward differences): ``dQ_I/dtheta = -K_II^-1 (K_IP
+    ``K = dF/dQ`` (:func:`_equilibrium_and_jacobian`): ``dQ_I/dtheta = -K_II^-1 (K_IP
     dQ_P/dtheta + dF_I/dtheta)``, ``dF_P/dtheta = K_PP dQ_P/dtheta + K_PI dQ_I/dtheta +
     dF_P/dtheta``.
     """
@@ -485,7 +506,7 @@ class _Problem:
         q[self.b_idx] = b
 
     def _jacobian(self, q, a):
-        g, kq = _equilibrium_and_jacobian(self.k, q, a, self.all, self.steps)
+        g, kq = _equilibrium_and_jacobian(self.k, q, a, self.steps)
         try:
             self._lu = linalg.lu_factor(kq[np.ix_(self.I, self.I)], check_finite=False)
         except (ValueError, linalg.LinAlgError):
@@ -679,8 +700,8 @@ class _FullSpace:
     problem solves for. Equalities: every row of ``F(Q, a)`` (eq. A7 at rest), so no trial
     point lacks a residual: where a fibre at a fixed force would drag a node onto its
     attachment the reduced problem's inner solve has no solution, here the interior rows
-    are just not yet zero. ``dF/d[z, Q_I] = K dQ/d[z, Q_I] + dF/da`` with ``K = dF/dQ`` by
-    compiled forward differences and ``dF/da = -J_l^T fv(0) f_max``.
+    are just not yet zero. ``dF/d[z, Q_I] = K dQ/d[z, Q_I] + dF/da`` with ``K = dF/dQ`` of
+    :func:`_equilibrium_and_jacobian` and ``dF/da = -J_l^T fv(0) f_max``.
     """
 
     def __init__(self, prob: _Problem):
@@ -712,7 +733,7 @@ class _FullSpace:
     def eq_jac(self, zf):
         p, k = self.p, self.p.k
         q, a = self.configuration(zf)
-        _, kq = _equilibrium_and_jacobian(k, q, a, p.all, p.steps)
+        _, kq = _equilibrium_and_jacobian(k, q, a, p.steps)
         dq = p.prescribed_dq(zf[p.sl_s] * _MM, self.nz)
         dq[p.I, np.arange(self.sl_q.start, self.sl_q.stop)] = _MM
         jac = kq @ dq

@@ -573,21 +573,34 @@ def newton_matrix(kern, q, qd, force_state, gamma):
     rotations and the derivative of ``M(Q)`` are left out: Newton's iteration converges
     with this matrix (and rank-one updates of it), it only needs to be close.
     """
+    return linearised_matrix(kern, q, qd, force_state, 1.0, gamma, gamma * gamma, True)
+
+
+@njit(cache=True)
+def linearised_matrix(kern, q, qd, force_state, w_m, w_d, w_k, with_contact):
+    """``w_m M + w_d D + w_k K`` (ndof, ndof), the terms of :func:`newton_matrix` (which
+    says what is left out); ``w_m`` is 0 or 1, palate contact only ``with_contact``.
+
+    The terms left out belong to the bones' columns (the rotation of their point
+    Jacobians) and to the contact of a node whose nearest wall point is a vertex of the
+    wall: without contact, ``K`` and ``D`` are exact on the free tongue nodes' columns.
+    """
     n, m = kern.ndof, kern.n_fibres
     x, v, _, jac, dofs, nd = node_points(kern, q, qd)
-    s = project_nodes(kern, 1.0, gamma * kern.beta + gamma * gamma, jac, dofs, nd)
-    add_bone_inertia(kern, q, s)
+    s = project_nodes(kern, w_m, w_d * kern.beta + w_k, jac, dofs, nd)
+    if w_m != 0.0:
+        add_bone_inertia(kern, q, s)
     # palate contact
-    g2 = gamma * gamma
     row = np.zeros((1, 3))
-    for i in kern.contact_nodes:
-        _, _, _, slope, gx, gy = contact.node_contact(
-            x[i, 0], x[i, 1], kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
-            kern.contact_width, kern.contact_cutoff)
-        if slope > 0.0:
-            for k in range(nd[i]):
-                row[0, k] = gx * jac[i, 0, k] + gy * jac[i, 1, k]
-            _scatter_rank(s, row, dofs[i], nd[i], g2 * slope)
+    if with_contact:
+        for i in kern.contact_nodes:
+            _, _, _, slope, gx, gy = contact.node_contact(
+                x[i, 0], x[i, 1], kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
+                kern.contact_width, kern.contact_cutoff)
+            if slope > 0.0:
+                for k in range(nd[i]):
+                    row[0, k] = gx * jac[i, 0, k] + gy * jac[i, 1, k]
+                _scatter_rank(s, row, dofs[i], nd[i], w_k * slope)
     # fibres
     pp, pv, _, pj, pd, pn = fibre_points(kern, q, qd)
     length, rate = segment_sums(kern, pp, pv)
@@ -626,9 +639,9 @@ def newton_matrix(kern, q, qd, force_state, gamma):
                 # project on the segment's normal: (I - u u^T) = w w^T with w = (-uy, ux)
                 for a in range(cnt):
                     wrow[0, a] = -uy * local[0, a] + ux * local[1, a]
-                _scatter_rank(s, wrow[:, :cnt], ldofs, cnt, g2 * tension[i] / seg)
+                _scatter_rank(s, wrow[:, :cnt], ldofs, cnt, w_k * tension[i] / seg)
         dl = kern.k_p[i] if length[i] > kern.l_rest[i] else 0.0
-        weight = gamma * (force[i] * dfv[i] / kern.l_rest[i] + kern.b_visc[i]) + g2 * dl
+        weight = w_d * (force[i] * dfv[i] / kern.l_rest[i] + kern.b_visc[i]) + w_k * dl
         # weight J_l^T J_l of this fibre, on the few DOF its points move with
         cnt = 0
         for a in range(n):
