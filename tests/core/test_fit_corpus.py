@@ -66,9 +66,14 @@ def test_retries_run_backwards_from_the_next_success_of_the_sentence():
     assert plan_retries(_table(sentence, done=range(9), success=range(9)), range(9)) == []
     # forwards: 1-2 and 4 from 3's predecessor 0 and from 3; 5-7 have no success before
     # them in sentence 1
-    fwd = sorted((c, float(w["lam"][0])) for c, w, _ in plan_retries(t, range(9), False))
+    fwd = sorted((c, float(w["lam"][0])) for c, w, _ in plan_retries(t, range(9), "forward"))
     assert fwd == [([1, 2], 0.0), ([4], 0.03)]
-    assert all(flag for _, _, flag in plan_retries(t, range(9), False))
+    assert all(flag for _, _, flag in plan_retries(t, range(9), "forward"))
+    # cold: every failed frame alone, from rest
+    assert sorted(plan_retries(t, range(9), "cold")) == [([i], None, True)
+                                                        for i in (1, 2, 4, 5, 6, 7)]
+    with pytest.raises(ConfigError, match="retry pass"):
+        plan_retries(t, range(9), "sideways")
 
 
 def test_audit_starts_are_the_nearest_successes_of_the_sentence():

@@ -12,7 +12,11 @@ and prints ``{"success", "message", "contour_rms_m", "max_contour_dist_m",
 ``bench fit`` (:func:`run_fit_bench`): ``frames`` consecutive corpus frames from
 ``start`` (default: the 50 frames 100..149 of the default corpus, inside sentence speech),
 each fitted cold (from rest) and warm (from the previous frame's fit); reports per-frame
-time median and 90th percentile for both, success rate and contour RMS/max.
+time median and 90th percentile for both, success rate and contour RMS/max. Baselines timed
+in the same run, at the first frame's fit: one evaluation of the static forces ``F(Q, a)``
+(eq. A7) and of the fitter's ``dF/dQ``, against a full forward-difference ``dF/dQ`` (ndof + 1
+evaluations of ``F``); the warm median is also given in force evaluations and against the
+20 ms that a live 50 Hz stream allows.
 """
 
 from __future__ import annotations
@@ -25,6 +29,8 @@ import numpy as np
 
 BENCH_START = 100
 BENCH_FRAMES = 50
+#: Frame period of a live 50 Hz stream (s): the budget of one warm fit.
+LIVE_PERIOD_S = 0.02
 
 
 def _print_json(obj) -> None:
@@ -87,7 +93,7 @@ def run_fit_bench(frames: int = BENCH_FRAMES, start: int = BENCH_START,
     corpus = default_corpus()
     obs = [Observation.from_corpus_frame(corpus.frame(i))
            for i in range(start, start + frames)]
-    fitter.fit(obs[0])                                  # compile and warm up
+    baseline = _time_force_kernels(fitter, fitter.fit(obs[0]))   # also compiles
     cold, warm_t, results = [], [], []
     prev = None
     for o in tqdm(obs, desc="bench fit", file=log):
@@ -114,9 +120,44 @@ def run_fit_bench(frames: int = BENCH_FRAMES, start: int = BENCH_START,
         "max_contour_dist_m": {"median": float(np.median(mx)) if ok else None,
                                "max": float(np.max(mx)) if ok else None},
         "relative_residual_max": float(max(r.relative_residual for r in results)),
+        "baseline": baseline,
+        "warm_median_in_force_evaluations": float(np.median(warm_t)) / baseline["force_s"],
+        "warm_median_over_live_period": float(np.median(warm_t)) / LIVE_PERIOD_S,
         "failures": [{"frame": start + i, "message": r.message}
                      for i, r in enumerate(results) if not r.success],
     }
+
+
+def _time_force_kernels(fitter, fit, repeats: int = 200) -> dict:
+    """Median times (s) of ``F(Q, a)``, of the fitter's ``dF/dQ`` and of a full
+    forward-difference ``dF/dQ`` at a fitted configuration."""
+    from .fit import _equilibrium, _equilibrium_and_jacobian
+
+    k = fitter.model.kernel
+    q, a = fit.q, fit.force
+    e = fitter.params["equilibrium"]
+    steps = np.where(np.isin(np.arange(k.ndof), fitter.angle_dofs), e["fd_step_rad"],
+                     e["fd_step_m"])
+
+    def full_differences():
+        base = _equilibrium(k, q, a)
+        for c in range(k.ndof):
+            qq = q.copy()
+            qq[c] += steps[c]
+            _ = (_equilibrium(k, qq, a) - base) / steps[c]
+
+    def median_time(fn, n):
+        times = []
+        for _ in range(n):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        return float(np.median(times))
+    force = median_time(lambda: _equilibrium(k, q, a), repeats)
+    jac = median_time(lambda: _equilibrium_and_jacobian(k, q, a, steps), repeats)
+    full = median_time(full_differences, max(repeats // 10, 5))
+    return {"force_s": force, "jacobian_s": jac, "full_difference_jacobian_s": full,
+            "full_difference_over_jacobian": full / jac}
 
 
 def print_fit_bench(result: dict) -> None:
@@ -130,6 +171,13 @@ def print_fit_bench(result: dict) -> None:
           f"; max distance median {_mm(result['max_contour_dist_m']['median'])}, max "
           f"{_mm(result['max_contour_dist_m']['max'])}; largest relative residual "
           f"{result['relative_residual_max']:.1e}")
+    b = result["baseline"]
+    print(f"  baseline (same run): F(Q, a) {1e6 * b['force_s']:.1f} us; dF/dQ "
+          f"{1e3 * b['jacobian_s']:.3f} ms, full forward differences "
+          f"{1e3 * b['full_difference_jacobian_s']:.3f} ms (x"
+          f"{b['full_difference_over_jacobian']:.1f}); warm median = "
+          f"{result['warm_median_in_force_evaluations']:.0f} evaluations of F, "
+          f"{result['warm_median_over_live_period']:.2f} x the 20 ms of a 50 Hz frame")
     for f in result["failures"]:
         print(f"  frame {f['frame']}: {f['message']}")
 

@@ -7,11 +7,12 @@ every frame warm-started from the previous frame's successful fit; chains are sp
 (``data/fits/corpus_{cost}.npz``) has one row per corpus frame and a ``done`` mask; it is
 rewritten every :data:`CHECKPOINT_FRAMES` frames or :data:`CHECKPOINT_S` seconds, and a rerun
 skips the frames already done (the same cost, corpus and model configuration are required;
-``--restart`` starts afresh). ``--retry-failed`` then gives every failed frame two more
-starts, each beginning with the fitter's feasibility search (``Fitter.fit(...,
-feasibility_first=True)``): each run of failed frames of a sentence that a successful frame
-follows is fitted again backwards in time, warm-started from that frame; then each run
-still failed that a successful frame precedes, forwards from it (a frame that still fails
+``--restart`` starts afresh). ``--retry-failed`` then gives every failed frame up to three
+more starts (:data:`RETRY_PASSES`, or those named), each beginning with the fitter's
+feasibility search (``Fitter.fit(..., feasibility_first=True)``): each run of failed frames
+of a sentence that a successful frame follows is fitted again backwards in time,
+warm-started from that frame; then each run still failed that a successful frame precedes,
+forwards from it; then each frame still failed alone from rest (a frame that still fails
 keeps its first result). Arrays (n = 519 rows):
 
 - ``done``, ``success`` (bool), ``message`` (str), ``sentence`` (int), ``time_s``;
@@ -51,6 +52,8 @@ from .paths import DATA_DIR, REPO_ROOT
 COSTS = ("cocontraction", "force")
 DEFAULT_FITS = {c: DATA_DIR / "fits" / f"corpus_{c}.npz" for c in COSTS}
 CHECKPOINT_FRAMES = 20
+#: The passes of ``--retry-failed``, in their order (see the module docstring).
+RETRY_PASSES = ("backward", "forward", "cold")
 CHECKPOINT_S = 60.0
 LANDMARKS = ("MN", "TT", "TB", "TD")
 #: Files whose contents define the model and the fitter (hashed into the provenance).
@@ -282,13 +285,20 @@ def _warm_start_frame(a: dict, j: int, i: int) -> bool:
         a["sentence"][j] == a["sentence"][i]
 
 
-def plan_retries(table: FitsTable, frames: range, backward: bool = True
-                 ) -> list[tuple[list[int], dict, bool]]:
-    """Runs of failed frames of one sentence (within ``frames``) followed (``backward``) or
-    preceded by a successful frame of the same sentence, each ordered away from that frame,
-    with its stored row and the retry flag of :func:`_fit_chain`."""
+def plan_retries(table: FitsTable, frames: range, direction: str = "backward"
+                 ) -> list[tuple[list[int], dict | None, bool]]:
+    """Chains of :func:`_fit_chain` (with its retry flag) for the failed frames within
+    ``frames``: ``direction`` "backward" | "forward", the runs of failed frames of one
+    sentence followed (preceded) by a successful frame of the same sentence, each ordered
+    away from that frame and warm from its stored row; "cold", each failed frame alone from
+    rest."""
+    if direction not in RETRY_PASSES:
+        raise ConfigError(f"unknown retry pass {direction!r}; expected one of {RETRY_PASSES}")
     a = table.a
     failed = [i for i in frames if a["done"][i] and not a["success"][i]]
+    if direction == "cold":
+        return [([i], None, True) for i in failed]
+    backward = direction == "backward"
     out, run = [], []
     for i in failed + [None]:
         if run and (i is None or i != run[-1] + 1 or a["sentence"][i] != a["sentence"][run[0]]):
@@ -329,13 +339,17 @@ def plan_chains(table: FitsTable, frames: range
 
 def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
                jobs: int | None = None, frames: str | None = None, restart: bool = False,
-               progress: bool = True, retry_failed: bool = False) -> FitsTable:
-    """Fit the corpus frames (see the module docstring); returns the table (also saved)."""
+               progress: bool = True, retry_failed: tuple[str, ...] = ()) -> FitsTable:
+    """Fit the corpus frames (see the module docstring), then run the ``retry_failed``
+    passes (of :data:`RETRY_PASSES`) in that order; returns the table (also saved)."""
     from .corpus import default_corpus
     from .model import BONE_DOFS, Model
 
     if cost not in COSTS:
         raise ConfigError(f"unknown cost {cost!r}; expected one of {COSTS}")
+    unknown = [r for r in retry_failed if r not in RETRY_PASSES]
+    if unknown:
+        raise ConfigError(f"unknown retry pass(es) {unknown}; expected some of {RETRY_PASSES}")
     out = Path(out) if out else DEFAULT_FITS[cost]
     corpus = default_corpus()
     n = corpus.n_frames
@@ -372,21 +386,20 @@ def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
                 "warm_start": "last successful frame of the same sentence, else cold; "
                               "with --retry-failed, failed frames again (feasibility "
                               "search first) backwards from the next successful frame, "
-                              "then forwards from the previous one"}
+                              "then forwards from the previous one, then cold"}
         table = FitsTable.empty(n, model.ndof, model.fibre_names, BONE_DOFS, model.kernel.ij,
                                 len(model.geometry.upper_surface), corpus.sentence,
                                 corpus.times, prov)
     _run_chains(table, plan_chains(table, rng), cost, out, jobs, progress, None)
-    if retry_failed:
-        for direction in ("backward", "forward"):
-            _run_chains(table, plan_retries(table, rng, direction == "backward"), cost, out,
-                        jobs, progress, direction)
+    for direction in retry_failed:
+        _run_chains(table, plan_retries(table, rng, direction), cost, out, jobs, progress,
+                    direction)
     return table
 
 
 def _run_chains(table: FitsTable, chains: list, cost: str, out: Path, jobs: int | None,
                 progress: bool, retry: str | None) -> None:
-    """Fit ``chains`` (of :func:`plan_chains` or, ``retry`` "backward" | "forward", of
+    """Fit ``chains`` (of :func:`plan_chains` or, ``retry`` one of :data:`RETRY_PASSES`, of
     :func:`plan_retries`) into ``table`` with ``jobs`` processes, saving it to ``out`` on
     the way and at the end. A retried frame is stored only when it succeeds."""
     from tqdm import tqdm
@@ -394,7 +407,7 @@ def _run_chains(table: FitsTable, chains: list, cost: str, out: Path, jobs: int 
     todo = sum(len(c) for c, _, _ in chains)
     jobs = max(1, min(jobs or os.cpu_count() or 1, len(chains) or 1))
     kind = f"retry_failed_{retry}" if retry else "last_run"
-    what = f"failed frames to retry {retry}s" if retry else "frames"
+    what = f"failed frames to retry ({retry})" if retry else "frames"
     if todo == 0:
         print(f"fit-corpus: no {what} to fit in {out}", file=sys.stderr)
         return
@@ -473,8 +486,9 @@ def _refuse(exc: Exception) -> int:
 def cmd_fit_corpus(args) -> int:
     t0 = time.monotonic()
     try:
+        passes = tuple(p for p in (args.retry_failed or "").split(",") if p)
         table = fit_corpus(args.cost, args.out, args.jobs, args.frames, args.restart,
-                           progress=not args.no_progress, retry_failed=args.retry_failed)
+                           progress=not args.no_progress, retry_failed=passes)
     except VocalTractError as exc:
         return _refuse(exc)
     s = table.summary()
@@ -763,11 +777,13 @@ def register(sub) -> None:
     p.add_argument("--frames", metavar="A:B", help="contiguous range of frames (slice)")
     p.add_argument("--restart", action="store_true",
                    help="ignore an existing output file and refit from scratch")
-    p.add_argument("--retry-failed", action="store_true",
-                   help="then refit each run of failed frames backwards, warm-started from "
-                        "the successful frame after it, then forwards from the one before "
-                        "it, each fit beginning with a feasibility search (a frame still "
-                        "failing keeps its first result)")
+    p.add_argument("--retry-failed", nargs="?", const=",".join(RETRY_PASSES),
+                   metavar="PASSES",
+                   help="then refit the failed frames, each fit beginning with a "
+                        "feasibility search (a frame still failing keeps its first result): "
+                        "'backward' each run of them warm from the successful frame after "
+                        "it, 'forward' from the one before it, 'cold' each alone from rest; "
+                        "comma-separated, in that order (default: all three)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=cmd_fit_corpus)
