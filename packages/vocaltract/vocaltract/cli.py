@@ -118,7 +118,8 @@ def cmd_bench(args) -> int:
 
 #: Modules of this package that implement further subcommands: each has
 #: ``register(subparsers)`` adding its parsers (heavy imports stay inside the handlers).
-SUBCOMMAND_MODULES: tuple[str, ...] = ("fit_corpus", "experiments", "fit_cli", "stability")
+SUBCOMMAND_MODULES: tuple[str, ...] = ("fit_corpus", "heldout", "experiments", "fit_cli",
+                                       "stability")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -52,9 +52,9 @@ from .paths import DATA_DIR, REPO_ROOT
 COSTS = ("cocontraction", "force")
 DEFAULT_FITS = {c: DATA_DIR / "fits" / f"corpus_{c}.npz" for c in COSTS}
 CHECKPOINT_FRAMES = 20
-#: The passes of ``--retry-failed``, in their order (see the module docstring).
-RETRY_PASSES = ("backward", "forward", "cold")
 CHECKPOINT_S = 60.0
+#: The passes of ``--retry-failed``, in their default order (see the module docstring).
+RETRY_PASSES = ("backward", "forward", "cold")
 LANDMARKS = ("MN", "TT", "TB", "TD")
 #: Files whose contents define the model and the fitter (hashed into the provenance).
 CONFIG_FILES = ("config/model.yaml", "config/muscles.yaml", "config/fit.yaml",
@@ -783,7 +783,8 @@ def register(sub) -> None:
                         "feasibility search (a frame still failing keeps its first result): "
                         "'backward' each run of them warm from the successful frame after "
                         "it, 'forward' from the one before it, 'cold' each alone from rest; "
-                        "comma-separated, in that order (default: all three)")
+                        "comma-separated, run in the order given (default: all three, in this "
+                        "order)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     p.set_defaults(func=cmd_fit_corpus)
