@@ -534,6 +534,32 @@ def _audit_frame(task) -> dict:
     return out
 
 
+def map_tasks(fn, tasks: list, cost: str, jobs: int | None, desc: str,
+              progress: bool = True) -> list:
+    """``[fn(t) for t in tasks]`` in ``jobs`` worker processes (default: all cores), each
+    with the model, a ``cost`` fitter and the corpus of :func:`_init_worker`, with a
+    progress bar; in this process for one job."""
+    from tqdm import tqdm
+
+    jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks) or 1))
+    bar = tqdm(total=len(tasks), desc=desc, unit="frame", file=sys.stderr,
+               disable=not progress)
+    out = []
+    if jobs == 1:
+        _init_worker(cost, None)
+        for t in tasks:
+            out.append(fn(t))
+            bar.update(1)
+    else:
+        with mp.get_context("fork").Pool(jobs, initializer=_init_worker,
+                                         initargs=(cost, None)) as pool:
+            for r in pool.imap(fn, tasks):
+                out.append(r)
+                bar.update(1)
+    bar.close()
+    return out
+
+
 def audit_failures(cost: str = "cocontraction", fits: str | Path | None = None,
                    jobs: int | None = None, progress: bool = True) -> dict:
     """Search every failed frame of a fits file for an equilibrium (the fitter's
@@ -542,8 +568,6 @@ def audit_failures(cost: str = "cocontraction", fits: str | Path | None = None,
     the cold start. A frame where one is found failed for the optimiser's sake; one where
     none is found from any start probably has no static equilibrium meeting its
     observation within the muscles' force ranges (the search is local)."""
-    from tqdm import tqdm
-
     from .fit import load_fit_parameters
 
     table = FitsTable.load(fits or DEFAULT_FITS[cost])
@@ -555,23 +579,7 @@ def audit_failures(cost: str = "cocontraction", fits: str | Path | None = None,
                   if j is not None]
         tasks.append((int(i), [int(j) for j in starts] + [None],
                       [_warm_row(a, j) for j in starts] + [None], tol))
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks) or 1))
-    bar = tqdm(total=len(tasks), desc=f"fit-audit ({cost})", unit="frame", file=sys.stderr,
-               disable=not progress)
-    frames = []
-    if jobs == 1:
-        _init_worker(cost, None)
-        for t in tasks:
-            frames.append(_audit_frame(t))
-            bar.update(1)
-    else:
-        with mp.get_context("fork").Pool(jobs, initializer=_init_worker,
-                                         initargs=(cost, None)) as pool:
-            for r in pool.imap_unordered(_audit_frame, tasks):
-                frames.append(r)
-                bar.update(1)
-    bar.close()
-    frames.sort(key=lambda r: r["frame"])
+    frames = map_tasks(_audit_frame, tasks, cost, jobs, f"fit-audit ({cost})", progress)
     infeasible = [r for r in frames if r["min_violation_n"] >= tol]
     worst = {}
     for r in infeasible:
@@ -618,6 +626,13 @@ def plot_audit(report: dict, fits: str | Path | None, path: str | Path) -> Path:
     ax.set_title(f"fit-audit ({report['cost']} cost): equilibrium search on the failed frames")
     ax.set_xlim(-1, a["done"].size)
     ax.legend(loc="center left", fontsize=8, framealpha=0.9)
+    return save_png(fig, path)
+
+
+def save_png(fig, path: str | Path) -> Path:
+    """Tight layout, ``path`` (PNG, 110 dpi; parent directories made), close the figure."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -643,16 +658,24 @@ def cmd_fit_audit(args) -> int:
         report = audit_failures(args.cost, args.fits, args.jobs, not args.no_progress)
     except VocalTractError as exc:
         return _refuse(exc)
+    return emit_report(report, args, lambda path: plot_audit(report, args.fits, path),
+                       _format_audit)
+
+
+def emit_report(report: dict, args, plot, text) -> int:
+    """The end of a report command: ``--out`` (JSON file), ``--plot`` (``plot(path)``),
+    then ``--json`` (one JSON object on stdout) or ``text(report)`` and the files
+    written."""
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(json.dumps(report, indent=1) + "\n")
     if args.plot:
-        plot_audit(report, args.fits, args.plot)
+        plot(args.plot)
     if args.json:
         json.dump(report, sys.stdout)
         sys.stdout.write("\n")
     else:
-        print(_format_audit(report))
+        print(text(report))
         for f in (args.out, args.plot):
             if f:
                 print(f"wrote {f}")

@@ -23,10 +23,7 @@ maximum-distance distributions. ``--out`` writes the report with every frame's r
 
 from __future__ import annotations
 
-import json
-import multiprocessing as mp
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -143,33 +140,17 @@ def run_heldout(n: int = DEFAULT_N, seed: int = DEFAULT_SEED, cost: str = "cocon
                 progress: bool = True) -> dict:
     """Fit both samples (see the module docstring); returns the report."""
     from scipy.stats import fisher_exact, mannwhitneyu
-    from tqdm import tqdm
 
     from .fit import COSTS
-    from .fit_corpus import _init_worker, _now, git_commit
+    from .fit_corpus import _now, git_commit, map_tasks
 
     if cost not in COSTS:
         raise ConfigError(f"unknown cost {cost!r}; expected one of {COSTS}")
     held, frames = draw_samples(n, seed, distribution)
     tasks = [("heldout", i, h) for i, h in enumerate(held)] + \
             [("corpus", i, None) for i in frames]
-    jobs = max(1, min(jobs or os.cpu_count() or 1, len(tasks)))
-    bar = tqdm(total=len(tasks), desc=f"fit-heldout ({cost})", unit="frame", file=sys.stderr,
-               disable=not progress)
-    rows = []
     t0 = time.monotonic()
-    if jobs == 1:
-        _init_worker(cost, None)
-        for t in tasks:
-            rows.append(_fit_task(t))
-            bar.update(1)
-    else:
-        with mp.get_context("fork").Pool(jobs, initializer=_init_worker,
-                                         initargs=(cost, None)) as pool:
-            for r in pool.imap(_fit_task, tasks):
-                rows.append(r)
-                bar.update(1)
-    bar.close()
+    rows = map_tasks(_fit_task, tasks, cost, jobs, f"fit-heldout ({cost})", progress)
     by = {s: [r for r in rows if r["sample"] == s] for s in ("heldout", "corpus")}
     summary = {s: _summary(v) for s, v in by.items()}
     table = [[summary[s]["success"], summary[s]["frames"] - summary[s]["success"]]
@@ -180,16 +161,15 @@ def run_heldout(n: int = DEFAULT_N, seed: int = DEFAULT_SEED, cost: str = "cocon
             "fisher_exact_p": float(fisher_exact(table)[1]),
             "mann_whitney_p": {key: _mann_whitney(by, key, mannwhitneyu)
                                for key in ("contour_rms_m", "max_contour_dist_m")},
-            "wall_time_s": time.monotonic() - t0, "jobs": jobs, "date": _now(),
+            "wall_time_s": time.monotonic() - t0, "jobs": jobs or os.cpu_count(), "date": _now(),
             "git_commit": git_commit(), "per_frame": rows}
 
 
 def plot_heldout(report: dict, path: str | Path) -> Path:
     """Empirical distributions (successful fits) of contour RMS and maximum distance of
     both samples, success rates in the legend."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .fit_corpus import save_png
+    from .plotting import plt
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     for ax, key, label in zip(axes, ("contour_rms_m", "max_contour_dist_m"),
@@ -207,12 +187,7 @@ def plot_heldout(report: dict, path: str | Path) -> Path:
     axes[0].legend(loc="lower right", fontsize=8)
     fig.suptitle(f"fit-heldout ({report['cost']} cost, cold fits, seed {report['seed']}; "
                  f"Fisher p = {report['fisher_exact_p']:.2f})", fontsize=10)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def _format(r: dict) -> str:
@@ -241,27 +216,14 @@ def _format(r: dict) -> str:
 
 def cmd_fit_heldout(args) -> int:
     from .errors import VocalTractError
-    from .fit_corpus import _refuse
+    from .fit_corpus import _refuse, emit_report
 
     try:
         report = run_heldout(args.n, args.seed, args.cost, args.distribution, args.jobs,
                              not args.no_progress)
     except VocalTractError as exc:
         return _refuse(exc)
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(report, indent=1) + "\n")
-    if args.plot:
-        plot_heldout(report, args.plot)
-    if args.json:
-        json.dump(report, sys.stdout)
-        sys.stdout.write("\n")
-    else:
-        print(_format(report))
-        for f in (args.out, args.plot):
-            if f:
-                print(f"wrote {f}")
-    return 0
+    return emit_report(report, args, lambda path: plot_heldout(report, path), _format)
 
 
 def register(sub) -> None:
