@@ -146,6 +146,7 @@ def run_heldout(n: int = DEFAULT_N, seed: int = DEFAULT_SEED, cost: str = "cocon
 
     if cost not in COSTS:
         raise ConfigError(f"unknown cost {cost!r}; expected one of {COSTS}")
+    commit = git_commit()                   # of the code that runs, before any edits
     held, frames = draw_samples(n, seed, distribution)
     tasks = [("heldout", i, h) for i, h in enumerate(held)] + \
             [("corpus", i, None) for i in frames]
@@ -162,7 +163,7 @@ def run_heldout(n: int = DEFAULT_N, seed: int = DEFAULT_SEED, cost: str = "cocon
             "mann_whitney_p": {key: _mann_whitney(by, key, mannwhitneyu)
                                for key in ("contour_rms_m", "max_contour_dist_m")},
             "wall_time_s": time.monotonic() - t0, "jobs": jobs or os.cpu_count(), "date": _now(),
-            "git_commit": git_commit(), "per_frame": rows}
+            "git_commit": commit, "per_frame": rows}
 
 
 def plot_heldout(report: dict, path: str | Path) -> Path:
