@@ -23,14 +23,11 @@ import json
 import sys
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from vocaltract.bag import BagError, read_bag  # noqa: E402
-from vocaltract.errors import VocalTractError  # noqa: E402
+from vocaltract.bag import BagError, read_bag
+from vocaltract.errors import VocalTractError
+from vocaltract.plotting import plt, save_figure
 
 CM = 100.0
 """Plot units: centimetres per metre."""
@@ -124,11 +121,7 @@ def plot(data, path: Path, snapshots=None) -> Path:
     ax.set_title("Vocal tract snapshots (mesh_state, markers)")
     ax.legend(loc="lower left", fontsize="small")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def report(run_dir: Path, bag: Path | None = None, snapshots=None) -> dict:

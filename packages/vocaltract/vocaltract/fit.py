@@ -445,16 +445,13 @@ class _Problem:
         prescribed = set(self.up_dofs.ravel().tolist()) | bone_dofs
         self.P = np.array(sorted(prescribed), np.int64)
         self.I = np.array([i for i in range(k.ndof) if i not in prescribed], np.int64)
-        self.all = np.arange(k.ndof, dtype=np.int64)
-        self.steps = np.where(np.isin(self.all, fitter.angle_dofs),
-                              p["equilibrium"]["fd_step_rad"], p["equilibrium"]["fd_step_m"])
         self.nf, self.nu, self.nb = k.n_fibres, fitter.upper.size, len(self.free_bones)
         self.sl_a = slice(0, self.nf)
         self.sl_s = slice(self.nf, self.nf + self.nu)
         self.sl_b = slice(self.nf + self.nu, self.nf + self.nu + self.nb)
         self.nz = self.sl_b.stop
         # equality rows in N: rotation rows (N m) as the force at _TORQUE_ARM_M
-        self.row_scale = np.where(np.isin(self.all, fitter.angle_dofs),
+        self.row_scale = np.where(np.isin(np.arange(k.ndof), fitter.angle_dofs),
                                   1.0 / _TORQUE_ARM_M, 1.0)
         self.fscale = self.row_scale[self.P]
         self.gap = fitter.rest_gap * p["contour"]["min_gap_fraction_of_rest"] * \
@@ -506,7 +503,7 @@ class _Problem:
         q[self.b_idx] = b
 
     def _jacobian(self, q, a):
-        g, kq = _equilibrium_and_jacobian(self.k, q, a, self.steps)
+        g, kq = _equilibrium_and_jacobian(self.k, q, a, self.f.fd_steps)
         try:
             self._lu = linalg.lu_factor(kq[np.ix_(self.I, self.I)], check_finite=False)
         except (ValueError, linalg.LinAlgError):
@@ -733,7 +730,7 @@ class _FullSpace:
     def eq_jac(self, zf):
         p, k = self.p, self.p.k
         q, a = self.configuration(zf)
-        _, kq = _equilibrium_and_jacobian(k, q, a, p.steps)
+        _, kq = _equilibrium_and_jacobian(k, q, a, p.f.fd_steps)
         dq = p.prescribed_dq(zf[p.sl_s] * _MM, self.nz)
         dq[p.I, np.arange(self.sl_q.start, self.sl_q.stop)] = _MM
         jac = kq @ dq
@@ -785,6 +782,10 @@ class Fitter:
             raise ConfigError("the fitter needs every upper-surface node to be free")
         self.angle_dofs = np.array([k.ij + BONE_DOFS.index(n)
                                     for n in ("jaw_rotation", "hyoid_angle")])
+        e = self.params["equilibrium"]
+        #: forward-difference steps of dF/dQ per DOF (ndof,), m or rad
+        self.fd_steps = np.where(np.isin(np.arange(k.ndof), self.angle_dofs),
+                                 e["fd_step_rad"], e["fd_step_m"])
         self.q_rest = model.rest_configuration()
         x_up = model.node_positions_q(self.q_rest)[self.upper]
         gaps = np.linalg.norm(np.diff(x_up, axis=0), axis=1)

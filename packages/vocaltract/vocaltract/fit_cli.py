@@ -135,9 +135,7 @@ def _time_force_kernels(fitter, fit, repeats: int = 200) -> dict:
 
     k = fitter.model.kernel
     q, a = fit.q, fit.force
-    e = fitter.params["equilibrium"]
-    steps = np.where(np.isin(np.arange(k.ndof), fitter.angle_dofs), e["fd_step_rad"],
-                     e["fd_step_m"])
+    steps = fitter.fd_steps
 
     def full_differences():
         base = _equilibrium(k, q, a)

@@ -167,17 +167,10 @@ class FitsTable:
         out = {"frames": int(done.size), "done": int(done.sum()), "success": int(ok.sum()),
                "success_rate": float(ok.sum() / max(done.sum(), 1))}
 
-        def stats(x):
-            x = x[np.isfinite(x)]
-            if x.size == 0:
-                return None
-            return {"median": float(np.median(x)), "p95": float(np.percentile(x, 95)),
-                    "max": float(np.max(x))}
-
         for k in ("contour_rms_m", "max_contour_dist_m", "equilibrium_residual_n",
                   "relative_residual"):
-            out[k] = stats(a[k][ok])
-        out["solve_time_s"] = stats(a["solve_time_s"][done])
+            out[k] = distribution_stats(a[k][ok])
+        out["solve_time_s"] = distribution_stats(a["solve_time_s"][done])
         out["solve_time_total_s"] = float(np.nansum(a["solve_time_s"][done]))
         failures = {}
         for msg in a["message"][done & ~a["success"]]:
@@ -185,6 +178,16 @@ class FitsTable:
             failures[key] = failures.get(key, 0) + 1
         out["failure_messages"] = failures
         return out
+
+
+def distribution_stats(x) -> dict | None:
+    """Median, 95th percentile and maximum of the finite values of ``x``; None if none."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return None
+    return {"median": float(np.median(x)), "p95": float(np.percentile(x, 95)),
+            "max": float(np.max(x))}
 
 
 # ---------------------------------------------------------------------- workers
@@ -599,9 +602,7 @@ def plot_audit(report: dict, fits: str | Path | None, path: str | Path) -> Path:
     """Per-frame figure of a :func:`audit_failures` report: the smallest violation found
     (N, log scale) of every failed frame against its frame index, the tolerance, and the
     successful frames as ticks; sentences shaded alternately."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plotting import plt, save_figure
 
     a = FitsTable.load(fits or DEFAULT_FITS[report["cost"]]).a
     tol = report["tolerance_n"]
@@ -626,19 +627,7 @@ def plot_audit(report: dict, fits: str | Path | None, path: str | Path) -> Path:
     ax.set_title(f"fit-audit ({report['cost']} cost): equilibrium search on the failed frames")
     ax.set_xlim(-1, a["done"].size)
     ax.legend(loc="center left", fontsize=8, framealpha=0.9)
-    return save_png(fig, path)
-
-
-def save_png(fig, path: str | Path) -> Path:
-    """Tight layout, ``path`` (PNG, 110 dpi; parent directories made), close the figure."""
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _format_audit(r: dict) -> str:
@@ -660,6 +649,18 @@ def cmd_fit_audit(args) -> int:
         return _refuse(exc)
     return emit_report(report, args, lambda path: plot_audit(report, args.fits, path),
                        _format_audit)
+
+
+def add_report_arguments(p, plotted: str) -> None:
+    """The options of a report command that :func:`emit_report` and :func:`map_tasks`
+    serve: ``--jobs``, ``--out``, ``--plot`` (of ``plotted``), ``--no-progress``,
+    ``--json``."""
+    p.add_argument("--jobs", type=int, default=None,
+                   help="worker processes (default: all cores)")
+    p.add_argument("--out", help="also write the report (per frame) to this JSON file")
+    p.add_argument("--plot", help=f"also plot {plotted} to this PNG")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the report as one JSON object")
 
 
 def emit_report(report: dict, args, plot, text) -> int:
@@ -816,12 +817,7 @@ def register(sub) -> None:
                        help="search the failed frames of the corpus fits for an equilibrium")
     p.add_argument("--cost", choices=COSTS, default="cocontraction")
     p.add_argument("--fits", help="fits file (default data/fits/corpus_{cost}.npz)")
-    p.add_argument("--jobs", type=int, default=None,
-                   help="worker processes (default: all cores)")
-    p.add_argument("--out", help="also write the report (per frame) to this JSON file")
-    p.add_argument("--plot", help="also plot the smallest violation per frame to this PNG")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    add_report_arguments(p, "the smallest violation per frame")
     p.set_defaults(func=cmd_fit_audit)
 
     p = sub.add_parser("derive-commands",

@@ -113,13 +113,12 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
 
 
 def _summary(rows: list[dict]) -> dict:
+    from .fit_corpus import distribution_stats
+
     ok = [r for r in rows if r["success"]]
 
     def stats(key):
-        x = np.array([r[key] for r in ok])
-        return None if x.size == 0 else {"median": float(np.median(x)),
-                                          "p95": float(np.percentile(x, 95)),
-                                          "max": float(x.max())}
+        return distribution_stats([r[key] for r in ok])
     lo, hi = wilson_interval(len(ok), len(rows))
     t = np.array([r["time_s"] for r in rows])
     return {"frames": len(rows), "success": len(ok), "success_rate": len(ok) / len(rows),
@@ -169,8 +168,7 @@ def run_heldout(n: int = DEFAULT_N, seed: int = DEFAULT_SEED, cost: str = "cocon
 def plot_heldout(report: dict, path: str | Path) -> Path:
     """Empirical distributions (successful fits) of contour RMS and maximum distance of
     both samples, success rates in the legend."""
-    from .fit_corpus import save_png
-    from .plotting import plt
+    from .plotting import plt, save_figure
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.4))
     for ax, key, label in zip(axes, ("contour_rms_m", "max_contour_dist_m"),
@@ -188,7 +186,7 @@ def plot_heldout(report: dict, path: str | Path) -> Path:
     axes[0].legend(loc="lower right", fontsize=8)
     fig.suptitle(f"fit-heldout ({report['cost']} cost, cold fits, seed {report['seed']}; "
                  f"Fisher p = {report['fisher_exact_p']:.2f})", fontsize=10)
-    return save_png(fig, path)
+    return save_figure(fig, path)
 
 
 def _format(r: dict) -> str:
@@ -230,6 +228,7 @@ def cmd_fit_heldout(args) -> int:
 def register(sub) -> None:
     """Add ``fit-heldout`` to the ``vocaltract`` CLI."""
     from .fit import COSTS
+    from .fit_corpus import add_report_arguments
 
     p = sub.add_parser("fit-heldout", help="cold fits of random held-out Maeda frames "
                                            "against as many corpus frames")
@@ -238,10 +237,5 @@ def register(sub) -> None:
     p.add_argument("--cost", choices=COSTS, default="cocontraction")
     p.add_argument("--distribution", choices=("gaussian", "uniform"), default="gaussian",
                    help="of the held-out Maeda parameters (SD units, within +-3)")
-    p.add_argument("--jobs", type=int, default=None,
-                   help="worker processes (default: all cores)")
-    p.add_argument("--out", help="also write the report (per frame) to this JSON file")
-    p.add_argument("--plot", help="also plot both samples' distributions to this PNG")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    add_report_arguments(p, "both samples' distributions")
     p.set_defaults(func=cmd_fit_heldout)

@@ -19,6 +19,19 @@ VIEW_BOTTOM_CM = -8.0
 """Lower edge of the geometry view (cm); the sternum lies further down."""
 
 
+def save_figure(fig, path: str | Path, title: str | None = None) -> Path:
+    """Finish a figure: optional suptitle, tight layout, ``path`` (PNG at 110 dpi; parent
+    directories made), close it."""
+    if title is not None:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def fibre_polyline(geometry: Geometry, index: int) -> np.ndarray:
     """Rest positions (n, 2) of the points of fibre ``index`` (m)."""
     return np.array([geometry.nodes[a.node] if a.node is not None else a.point

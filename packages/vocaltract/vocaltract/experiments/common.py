@@ -160,13 +160,10 @@ def tracing(model, state) -> dict:
 
 
 def save_figure(fig, path, title: str | None = None) -> None:
-    """Finish an experiment figure: optional suptitle, tight layout, PNG at 110 dpi, close."""
-    from ..plotting import plt
-    if title is not None:
-        fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    """:func:`vocaltract.plotting.save_figure` (imported here on first use: matplotlib stays
+    out of the experiments' import)."""
+    from ..plotting import save_figure as save
+    save(fig, path, title)
 
 
 def angle_between(u: np.ndarray, v: np.ndarray) -> float:
