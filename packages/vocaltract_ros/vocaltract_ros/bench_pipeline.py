@@ -41,28 +41,42 @@ import argparse
 import json
 import os
 import shutil
+import signal
+import subprocess
 import sys
 import tempfile
 import threading
 import time
 from pathlib import Path
 
+from ament_index_python.packages import get_package_prefix
+from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
+from std_srvs.srv import Trigger
 from vocaltract.io.bag import read_bag
-from vocaltract.control.commands import ALL_COMMANDS
-from vocaltract.errors import VocalTractError
+from vocaltract.control.commands import ALL_COMMANDS, load_basis
+from vocaltract.errors import ConfigError, VocalTractError
 from vocaltract.physics.model import Model
 from vocaltract_msgs.msg import Commands, Lambda, MuscleState
 from vocaltract_ros import bringup, topics
-from vocaltract_ros.spin import init, report_failure
+from vocaltract_ros.recorder_process import RecorderProcess
+from vocaltract_ros.spin import init, report_failure, SpinThread
 
-#: Free-run target: node real-time factor publishing at 200 Hz (issue 5).
-TARGET_FREE_RUN_RTF = 5.0
+#: Targets (issue 19): free run publishing at 200 Hz at least this real-time factor and
+#: this fraction of the core alone; paced at 1.0 with the recorder, at most this percentage
+#: of the chunks late by more than a publish period, lateness p99 and input latency p99 at
+#: most these [ms].
+TARGET_FREE_RUN_RTF = 20.0
+TARGET_FREE_RUN_RATIO = 0.8
+TARGET_LATE_PERCENT = 1.0
+TARGET_LATENESS_P99_MS = 5.0
+TARGET_INPUT_P99_MS = 10.0
 #: Input values the probe alternates between: jaw_rotation [SD] or lambda / rest [1].
 COMMAND_VALUES = (1.0, -1.0)
 LAMBDA_RATIOS = (0.97, 0.985)
@@ -70,6 +84,11 @@ LAMBDA_RATIOS = (0.97, 0.985)
 MATCH_ATOL_M = 1e-12
 #: Publish rates of the free runs [Hz].
 FREE_RUN_RATES_HZ = (200.0, 1000.0)
+#: Publish rate of the paced runs [Hz].
+PACED_RATE_HZ = 200.0
+#: Longest wait for the processes of the separate run to come up [s] (a cold numba cache
+#: compiles for a minute).
+SEPARATE_START_S = 180.0
 
 
 class Probe(Node):
@@ -178,8 +197,9 @@ def _grid_losses(data, period_ns):
     return int(stamps.size), int(expected - stamps.size)
 
 
-def paced_run(args, context, model):
-    """Part (a); returns its figures."""
+def paced_run(args, context, model, recorder_in_process=False):
+    """Part (a) as bringup composes the nodes (the fitter composed; the recorder a child
+    process, or composed with ``recorder_in_process``); returns its figures."""
     tmp = None
     if args.output is None:
         tmp = tempfile.mkdtemp(prefix='bench_pipeline-')
@@ -187,9 +207,9 @@ def paced_run(args, context, model):
     else:
         bag = args.output
     extra = [Parameter('real_time_factor', value=1.0),
-             Parameter('publish_rate_hz', value=200.0)]
-    opts = bringup.options(no_commander=True, no_fitter=True, output=str(bag),
-                           basis_file=args.basis_file, duration_s=args.duration_s)
+             Parameter('publish_rate_hz', value=PACED_RATE_HZ)]
+    opts = bringup.options(no_commander=True, output=str(bag), basis_file=args.basis_file,
+                           duration_s=args.duration_s, recorder_in_process=recorder_in_process)
     composed = bringup.Bringup(opts, context=context, model=model,
                                simulator_parameters=extra)
     sim = composed.simulator
@@ -215,53 +235,171 @@ def paced_run(args, context, model):
         summary = composed.finish()
     finally:
         composed.destroy()
+    stats = summary['simulator']
+    late_ms = lateness * 1e3
+    timing = {
+        'simulation_time_s': summary['simulation_time_s'],
+        'wall_time_s': summary['wall_time_s'],
+        'paced_chunks': stats['paced_chunks'], 'deadline_misses': stats['deadline_misses'],
+        'late_by_more_than_a_period': int(np.sum(late_ms > 1e3 / PACED_RATE_HZ)),
+        'lateness_ms': {'p50': float(np.percentile(late_ms, 50)),
+                        'p99': float(np.percentile(late_ms, 99)),
+                        'max': float(late_ms.max())} if late_ms.size else None,
+        'step_compute_mean_us': stats['compute_s'] / max(stats['steps'], 1) * 1e6,
+        'publish_mean_us': stats['publish_s'] / max(stats['publishes'], 1) * 1e6}
     try:
-        data = read_bag(bag)
-        stats = summary['simulator']
-        period_ns = round(1e9 / 200.0)
-        lost = {}
-        for topic in (topics.CLOCK, topics.ARTICULATOR_STATE, topics.MESH_STATE,
-                      topics.MUSCLE_STATE):
-            name = topic if topic.startswith('/') else '/' + topic
-            recorded, holes = _grid_losses(data[name], period_ns) if name in data else (0, 0)
-            lost[name] = {'published': stats['publishes'], 'recorded': recorded,
-                          'lost': stats['publishes'] - recorded, 'grid_holes': holes}
-        input_topic = '/' + (topics.COMMANDS if kind == 'commands' else topics.LAMBDA)
-        recorded = len(data[input_topic]) if input_topic in data else 0
-        lost[input_topic] = {'published': probe.published, 'recorded': recorded,
-                             'lost': probe.published - recorded, 'grid_holes': 0}
+        return _paced_figures('bringup, recorder ' + ('composed' if recorder_in_process else
+                                                      'in a child process'),
+                              timing, stats['publishes'], bag, probe, summary['bag_complete'],
+                              args, model, keep=tmp is None)
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
-    chunks = max(stats['paced_chunks'], 1)
+
+
+def _paced_figures(variant, timing, publishes, bag, probe, bag_complete, args, model, keep):
+    """The figures of one paced run: ``timing`` (the simulator's counters and lateness), the
+    messages lost (publish counts against the bag and holes in its stamp grid), the input
+    latency of the probe, and the core alone paced the same way as same-run baseline."""
+    data = read_bag(bag)
+    period_ns = round(1e9 / PACED_RATE_HZ)
+    lost = {}
+    for topic in (topics.CLOCK, topics.ARTICULATOR_STATE, topics.MESH_STATE,
+                  topics.MUSCLE_STATE):
+        name = topic if topic.startswith('/') else '/' + topic
+        recorded, holes = _grid_losses(data[name], period_ns) if name in data else (0, 0)
+        lost[name] = {'published': publishes, 'recorded': recorded,
+                      'lost': publishes - recorded, 'grid_holes': holes}
+    input_topic = '/' + (topics.COMMANDS if probe.kind == 'commands' else topics.LAMBDA)
+    recorded = len(data[input_topic]) if input_topic in data else 0
+    lost[input_topic] = {'published': probe.published, 'recorded': recorded,
+                         'lost': probe.published - recorded, 'grid_holes': 0}
+    chunks = max(timing['paced_chunks'], 1)
     baseline_miss, baseline_late = core_paced(model, 5, min(args.duration_s, 5.0))
     return {
+        'variant': variant,
         'core_paced_deadline_miss_percent': baseline_miss,
         'core_paced_late_by_more_than_a_period_percent': baseline_late,
-        'simulation_time_s': summary['simulation_time_s'],
-        'wall_time_s': summary['wall_time_s'],
-        'real_time_factor_achieved': summary['real_time_factor_achieved'],
-        'paced_chunks': stats['paced_chunks'],
-        'deadline_misses': stats['deadline_misses'],
-        'deadline_miss_percent': 100.0 * stats['deadline_misses'] / chunks,
+        'simulation_time_s': timing['simulation_time_s'],
+        'wall_time_s': timing['wall_time_s'],
+        'real_time_factor_achieved': timing['simulation_time_s'] / timing['wall_time_s'],
+        'paced_chunks': timing['paced_chunks'],
+        'deadline_misses': timing['deadline_misses'],
+        'deadline_miss_percent': 100.0 * timing['deadline_misses'] / chunks,
         'late_by_more_than_a_period_percent':
-            float(100.0 * np.mean(lateness > 1.0 / 200.0)) if lateness.size else None,
-        'lateness_ms': {'p50': float(np.percentile(lateness, 50) * 1e3),
-                        'p99': float(np.percentile(lateness, 99) * 1e3),
-                        'max': float(lateness.max() * 1e3)} if lateness.size else None,
-        'lag_at_end_s': summary['wall_time_s'] - summary['simulation_time_s'],
-        'step_compute_mean_us': stats['compute_s'] / max(stats['steps'], 1) * 1e6,
-        'publish_mean_us': stats['publish_s'] / max(stats['publishes'], 1) * 1e6,
+            100.0 * timing['late_by_more_than_a_period'] / chunks,
+        'lateness_ms': timing['lateness_ms'],
+        'lag_at_end_s': timing['wall_time_s'] - timing['simulation_time_s'],
+        'step_compute_mean_us': timing['step_compute_mean_us'],
+        'publish_mean_us': timing['publish_mean_us'],
         'messages': lost,
         'messages_lost_total': int(sum(max(v['lost'], 0) + v['grid_holes']
                                        for v in lost.values())),
-        'input': kind,
+        'input': probe.kind,
         'input_latency': _percentiles(probe.latencies),
         'inputs_published': probe.published,
         'inputs_not_seen': probe.unmatched,
-        'bag_complete': summary['bag_complete'],
-        'bag': None if tmp is not None else str(bag),
+        'bag_complete': bag_complete,
+        'bag': str(bag) if keep else None,
     }
+
+
+def separate_run(args, context, model):
+    """Part (a) with the simulator and the recorder as processes of their own (as ``ros2
+    launch`` starts them), the probe in this process; the simulator's counters and lateness
+    from its last ``diagnostics``."""
+    lib = Path(get_package_prefix('vocaltract_ros')) / 'lib' / 'vocaltract_ros'
+    config = bringup.check_config_dir(None)
+    tmp = tempfile.mkdtemp(prefix='bench_pipeline-')
+    bag = Path(tmp) / 'bag'
+    sim_args = [str(lib / 'simulator'), '--ros-args', '--params-file',
+                str(config / 'simulator.yaml'), '-p', 'real_time_factor:=1.0',
+                '-p', f'publish_rate_hz:={PACED_RATE_HZ}', '-p', 'start_paused:=true']
+    if args.basis_file:
+        sim_args += ['-p', f'basis_file:={args.basis_file}']
+    recorder = RecorderProcess(config / 'recorder.yaml', str(bag))
+    simulator = subprocess.Popen(sim_args, stdin=subprocess.DEVNULL)
+    node = rclpy.create_node('bench_pipeline_separate', context=context)
+    basis = None
+    if args.input != 'lambda':
+        try:
+            basis = load_basis(args.basis_file or None).in_order(model.fibre_names)
+        except ConfigError:
+            pass
+    kind = args.input if args.input != 'auto' else ('commands' if basis else 'lambda')
+    probe = Probe(kind, basis, model.rest_lengths(), model.fibre_names, args.input_period_s,
+                  context=context)
+    diagnostics = []
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                             lambda m: diagnostics.append(m), 10)
+    executor = MultiThreadedExecutor(num_threads=2, context=context)
+    executor.add_node(node)
+    executor.add_node(probe)
+    spin = SpinThread(executor, name='bench_pipeline_separate')
+    spin.start()
+
+    clients = {}
+
+    def call(service):
+        client = clients.setdefault(service, node.create_client(Trigger, service))
+        if not client.wait_for_service(timeout_sec=SEPARATE_START_S):
+            raise RuntimeError(f'no service {service} within {SEPARATE_START_S:g} s')
+        future = client.call_async(Trigger.Request())
+        deadline = time.monotonic() + 10.0
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return future.done() and future.result().success
+
+    def values(msg):
+        return {kv.key: kv.value for kv in msg.status[0].values}
+
+    try:
+        deadline = time.monotonic() + SEPARATE_START_S
+        # the simulator's state topics exist (its model is built), the recorder has
+        # subscribed to them on its side, and both listen to the probe
+        while not (all(node.count_publishers(t) for t in bringup.STATE_TOPICS) and
+                   call('/recorder/ready') and probe._publisher.get_subscription_count() >= 2):
+            if time.monotonic() > deadline or recorder.error:
+                raise RuntimeError(f'the recorder did not get ready: {recorder.error}')
+            time.sleep(0.05)
+        wall0 = time.monotonic()
+        call('/simulator/resume')
+        probe.running = True
+        while not diagnostics or float(values(diagnostics[-1])['simulation_time_s']) < \
+                args.duration_s:
+            if simulator.poll() is not None:
+                raise RuntimeError(f'the simulator exited with status {simulator.returncode}')
+            time.sleep(0.05)
+        probe.running = False
+        call('/simulator/pause')
+        seen = len(diagnostics)
+        while len(diagnostics) == seen:   # a report from after the pause
+            time.sleep(0.05)
+        v = values(diagnostics[-1])
+        wall = time.monotonic() - wall0
+    finally:
+        probe.running = False
+        simulator.send_signal(signal.SIGINT)
+        simulator.wait(timeout=30)
+        complete = recorder.finish()
+        spin.stop()
+        node.destroy_node()
+        probe.destroy_node()
+    timing = {
+        'simulation_time_s': float(v['simulation_time_s']), 'wall_time_s': wall,
+        'paced_chunks': int(v['paced_chunks']), 'deadline_misses': int(v['deadline_misses']),
+        'late_by_more_than_a_period': int(v['late_by_more_than_a_period']),
+        'lateness_ms': {'p50': float(v['lateness_p50_ms']),
+                        'p99': float(v['lateness_p99_ms']),
+                        'max': float(v['lateness_max_ms'])},
+        'step_compute_mean_us': float(v['step_time_mean_us']),
+        'publish_mean_us': float(v['publish_time_mean_us'])}
+    try:
+        return _paced_figures('separate processes (simulator, recorder)', timing,
+                              int(v['publishes']), bag, probe, complete, args, model,
+                              keep=False)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def core_paced(model, steps_per_chunk, sim_s):
@@ -328,11 +466,19 @@ def free_run(args, context, model, rate_hz):
 
 
 def _report(result):
-    a = result['paced']
+    lines = []
+    for a in result['paced']:
+        lines += _report_paced(a)
+    _report_free(result, lines)
+    return '\n'.join(lines)
+
+
+def _report_paced(a):
     lat = a['input_latency']
     lines = [
-        f'bench_pipeline (a): paced at 1.0, 200 Hz, recorder on: {a["simulation_time_s"]:.2f} '
-        f's simulated in {a["wall_time_s"]:.2f} s wall (RTF {a["real_time_factor_achieved"]:.3f})',
+        f'bench_pipeline (a), {a["variant"]}: paced at 1.0, 200 Hz, recorder on: '
+        f'{a["simulation_time_s"]:.2f} s simulated in {a["wall_time_s"]:.2f} s wall (RTF '
+        f'{a["real_time_factor_achieved"]:.3f})',
         f'  step-deadline misses: {a["deadline_misses"]} of {a["paced_chunks"]} chunks = '
         f'{a["deadline_miss_percent"]:.1f} %; simulation behind wall time at the end by '
         f'{a["lag_at_end_s"] * 1e3:.0f} ms',
@@ -358,17 +504,39 @@ def _report(result):
                      f'{lat["max_ms"]:.1f} ms; not seen: {a["inputs_not_seen"]}')
     else:
         lines.append('  no input latency measured')
+    return lines
+
+
+def _report_free(result, lines):
     for b in result['free_run']:
         lines.append(
             f'bench_pipeline (b): free run publishing at {b["publish_rate_hz"]:g} Hz: RTF '
             f'{b["real_time_factor"]:.2f}; core alone {b["core_real_time_factor"]:.2f}; '
             f'node / core = {b["ratio_node_to_core"]:.2f} (step {b["step_compute_mean_us"]:.0f} '
             f'us, publish {b["publish_mean_us"]:.0f} us)')
-    target = result['free_run'][0]['real_time_factor'] >= TARGET_FREE_RUN_RTF
-    lines.append(f'target free-run RTF >= {TARGET_FREE_RUN_RTF:g} at 200 Hz: '
-                 f'{"met" if target else "NOT met"}; messages lost = 0: '
-                 f'{"met" if a["messages_lost_total"] == 0 else "NOT met"}')
-    return '\n'.join(lines)
+    b = result['free_run'][0]
+    lines.append(f'targets: free run at 200 Hz >= {TARGET_FREE_RUN_RATIO:g} x the core and >= '
+                 f'{TARGET_FREE_RUN_RTF:g}: '
+                 f'{"met" if _free_run_met(b) else "NOT met"}')
+    for a in result['paced']:
+        lines.append(f'targets, {a["variant"]}: late by more than a period <= '
+                     f'{TARGET_LATE_PERCENT:g} %, lateness p99 <= {TARGET_LATENESS_P99_MS:g} ms, '
+                     f'input latency p99 <= {TARGET_INPUT_P99_MS:g} ms, nothing lost: '
+                     f'{"met" if _paced_met(a) else "NOT met"}')
+
+
+def _free_run_met(b):
+    return b['real_time_factor'] >= max(TARGET_FREE_RUN_RTF,
+                                        TARGET_FREE_RUN_RATIO * b['core_real_time_factor'])
+
+
+def _paced_met(a):
+    lat = a['input_latency']
+    return (a['late_by_more_than_a_period_percent'] <= TARGET_LATE_PERCENT
+            and a['lateness_ms'] is not None
+            and a['lateness_ms']['p99'] <= TARGET_LATENESS_P99_MS
+            and lat['count'] and lat['p99_ms'] <= TARGET_INPUT_P99_MS
+            and a['messages_lost_total'] == 0)
 
 
 def main(args=None):
@@ -381,7 +549,9 @@ def main(args=None):
         init(args=[argv[0], *bringup.params_file_args(bringup.check_config_dir(None)), '--',
                    *argv[1:]])
         model = Model.from_config()
-        paced = paced_run(options, None, model)
+        paced = [paced_run(options, None, model),
+                 paced_run(options, None, model, recorder_in_process=True),
+                 separate_run(options, None, model)]
         free = [free_run(options, None, model, rate) for rate in FREE_RUN_RATES_HZ]
     except (RuntimeError, VocalTractError) as err:
         report_failure(err)
@@ -389,9 +559,11 @@ def main(args=None):
     finally:
         rclpy.try_shutdown()
     result = {'ros_domain_id': int(os.environ['ROS_DOMAIN_ID']), 'paced': paced,
-              'free_run': free, 'target_free_run_rtf': TARGET_FREE_RUN_RTF}
+              'free_run': free,
+              'targets_met': {'free_run_200_hz': bool(_free_run_met(free[0])),
+                              **{p['variant']: bool(_paced_met(p)) for p in paced}}}
     print(json.dumps(result) if options.json else _report(result), flush=True)
-    return 0 if paced['messages_lost_total'] == 0 and paced['bag_complete'] else 1
+    return 0 if all(p['messages_lost_total'] == 0 and p['bag_complete'] for p in paced) else 1
 
 
 if __name__ == '__main__':

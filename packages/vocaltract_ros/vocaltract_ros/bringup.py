@@ -1,6 +1,9 @@
-"""Bringup: simulator, commander, recorder and fitter in one process (no ``ros2 launch``).
+"""Bringup: simulator, commander, fitter and recorder from one command (no ``ros2 launch``).
 
-The nodes share one rclpy context and a MultiThreadedExecutor. Their parameters come from
+The simulator, commander and fitter share one rclpy context and a MultiThreadedExecutor;
+the recorder runs as a child process (:mod:`vocaltract_ros.recorder_process`: composed, its
+callbacks and writer share the interpreter lock and garbage collector with the simulation
+and make chunks late; ``--recorder-in-process`` composes it anyway). Their parameters come from
 the YAML files of ``--config-dir`` (default: the installed ``share/vocaltract_ros/config``,
 made from the repository's ``config/``: ``simulator.yaml``, ``commander.yaml``,
 ``recorder.yaml``, ``fitter.yaml`` when present), passed to rclpy as ``--params-file``
@@ -18,8 +21,8 @@ On top of the files, bringup sets:
 
 Ending: SIGINT or SIGTERM, or ``--duration-s`` seconds of simulation time, or (with
 ``--stop-after-trajectory``) the end of the commander's trajectory. Then the simulation
-stops, the recorder takes the last messages (until it has written every state published,
-at most ``DRAIN_S``), finishes its bag
+stops, the recorder takes the last messages (every state published is acknowledged by its
+reader, and the recorder drains before it finishes; at most ``DRAIN_S``), finishes its bag
 (``metadata.yaml``, MCAP summary), and the process exits 0 (1 if the bag is incomplete or a
 node could not start, with the reason on stderr: ``bringup: error: ...``). A one-line JSON
 summary goes to stdout at the end (and to
@@ -56,8 +59,10 @@ from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
+from std_srvs.srv import Trigger
 from vocaltract.errors import VocalTractError
 from vocaltract_ros import share, topics
+from vocaltract_ros.recorder_process import RecorderProcess
 from vocaltract_ros.spin import init, report_failure, SpinThread
 import yaml
 
@@ -92,6 +97,7 @@ class BringupError(VocalTractError):
 def options(**values):
     """Bringup options (as from the command line) with the given values, for other code."""
     args = _parse_args([])
+    args.ros_args = []
     for name, value in values.items():
         if not hasattr(args, name):
             raise TypeError(f'no bringup option {name!r}')
@@ -123,6 +129,10 @@ def _parse_args(argv):
     parser.add_argument('--require-commands', action='store_true',
                         help='refuse to start when the simulator has no command basis')
     parser.add_argument('--no-recorder', action='store_true', help='do not record')
+    parser.add_argument('--recorder-in-process', action='store_true',
+                        help='compose the recorder in this process instead of running it as '
+                             'a child process (it then shares the interpreter with the '
+                             'simulation: late chunks, see vocaltract_ros.recorder_process)')
     parser.add_argument('--no-commander', action='store_true', help='no commander')
     parser.add_argument('--no-fitter', action='store_true', help='no fitter')
     parser.add_argument('--fit-to-lambda', action='store_true',
@@ -220,6 +230,7 @@ class Bringup:
         self.nodes = []
         self.simulator = self.commander = self.recorder = self.fitter = None
         self.bridge = None
+        self._ready_client = None
         self._executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS, context=context)
         self._thread = None
         kwargs = {} if context is None else {'context': context}
@@ -264,9 +275,13 @@ class Bringup:
                     if getattr(options, 'fit_to_lambda', False):
                         from .fit_bridge import FitToLambda
                         self.bridge = self._add(FitToLambda(**kwargs))
-            if not options.no_recorder:
+            if not options.no_recorder and options.recorder_in_process:
                 rec = [] if not options.output else [Parameter('output', value=options.output)]
                 self.recorder = self._add(Recorder(parameter_overrides=rec, **kwargs))
+            elif not options.no_recorder:
+                params = check_config_dir(options.config_dir) / 'recorder.yaml'
+                self.recorder = RecorderProcess(params if params.is_file() else None,
+                                                options.output, options.ros_args)
         except VocalTractError as err:  # each node has logged why it refused to start
             self.destroy()
             raise BringupError(str(err)) from err
@@ -281,16 +296,16 @@ class Bringup:
         self._thread = SpinThread(self._executor, name='bringup_executor')
         self._thread.start()
         if self.recorder is not None:
-            wanted = {self.recorder.resolve_topic_name(t) for t in STATE_TOPICS}
             deadline = time.monotonic() + self.options.record_wait_s
-            # Subscribed (the recorder's list) and matched (DDS, seen by the publishers).
-            while not (wanted <= set(self.recorder.subscribed_topics)
-                       and self.simulator.state_subscriptions_matched() >= 1):
+            # Matched (DDS, seen by the publishers) and, in process, on the recorder's list.
+            while not (self.simulator.state_subscriptions_matched() >= 1
+                       and self._recorder_listens()):
+                if self.recorder.error:
+                    raise BringupError(f'the recorder could not start: {self.recorder.error}')
                 if time.monotonic() > deadline:
-                    missing = sorted(wanted - set(self.recorder.subscribed_topics))
-                    self.recorder.get_logger().warning(
-                        f'not yet subscribed to {missing} '
-                        f'after {self.options.record_wait_s:g} s: starting the simulation anyway')
+                    self.simulator.get_logger().warning(
+                        f'the recorder has not subscribed to every state topic after '
+                        f'{self.options.record_wait_s:g} s: starting the simulation anyway')
                     break
                 time.sleep(POLL_S)
         self._wall_start = time.monotonic()
@@ -299,6 +314,22 @@ class Bringup:
             f'bringup running: {", ".join(n.get_name() for n in self.nodes)}'
             + (f'; stopping at {self.stop_time_ns() * 1e-9:g} s of simulation time'
                if self.stop_time_ns() is not None else '; SIGINT or SIGTERM ends'))
+
+    def _recorder_listens(self):
+        """The recorder has subscribed to the state topics and matched their publishers on
+        its side: composed, from its own list; a child process, from its ``~/ready``."""
+        if self.options.recorder_in_process:
+            wanted = {self.recorder.resolve_topic_name(t) for t in STATE_TOPICS}
+            return wanted <= set(self.recorder.subscribed_topics)
+        if self._ready_client is None:
+            self._ready_client = self.simulator.create_client(Trigger, '/recorder/ready')
+        if not self._ready_client.service_is_ready():
+            return False
+        future = self._ready_client.call_async(Trigger.Request())
+        deadline = time.monotonic() + 2.0
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(POLL_S / 4)
+        return future.done() and future.result().success
 
     def stop_time_ns(self):
         """Simulation time at which to stop [ns], or None (until a signal)."""
@@ -331,7 +362,10 @@ class Bringup:
         complete = True
         counts = {}
         if self.recorder is not None:
-            self._drain(stats['publishes'])
+            if self.options.recorder_in_process:
+                self._drain(stats['publishes'])
+            else:   # delivered to the child's reader; it drains what it has not taken
+                self.simulator.wait_for_all_acked(DRAIN_S)
             complete = self.recorder.finish()
             counts = self.recorder.message_counts()
         return {
@@ -375,6 +409,16 @@ class Bringup:
         for node in reversed(self.nodes):
             node.destroy_node()
         self.nodes = []
+        if isinstance(self.recorder, RecorderProcess):
+            self.recorder.destroy_node()
+
+
+def _ros_args(argv):
+    """The ``--ros-args ... [--]`` part of the command line (passed on to a child process)."""
+    if '--ros-args' not in argv:
+        return []
+    rest = argv[argv.index('--ros-args') + 1:]
+    return rest[:rest.index('--')] if '--' in rest else rest
 
 
 def main(args=None):
@@ -394,6 +438,7 @@ def main(args=None):
     bringup = None
     try:
         options.config_dir = check_config_dir(options.config_dir)
+        options.ros_args = _ros_args(argv)
         # The config files first, then the command line's own --ros-args (later ones win).
         ros_args = [argv[0], *params_file_args(options.config_dir), '--', *argv[1:]]
         init(args=ros_args, signal_handler_options=SignalHandlerOptions.NO)

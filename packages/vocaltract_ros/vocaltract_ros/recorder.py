@@ -9,8 +9,13 @@ Timestamps: the MCAP log time and publish time of a message are its receive time
 [ns since the Unix epoch, wall clock]; the message's own ``header.stamp`` (simulation time
 for the simulator's topics) is inside the message.
 
+Service ``~/ready`` (std_srvs/Trigger) answers success once every requested topic that has
+publishers is subscribed and matched on the recorder's side: a message published from then
+on is recorded (bringup waits for it before the simulation starts).
+
 Ending: SIGINT or SIGTERM finishes the bag (last chunk, MCAP summary, ``metadata.yaml``)
-and exits 0. A SIGKILLed recording keeps its complete chunks; ``python -m vocaltract.io.bag
+and exits 0, after taking the messages still arriving (until none has come for
+``DRAIN_QUIET_S``). A SIGKILLed recording keeps its complete chunks; ``python -m vocaltract.io.bag
 repair FOLDER`` closes it. An existing output folder, an unwritable path or a write error
 (e.g. a full disk) is logged as an error and the process exits with status 1.
 
@@ -38,6 +43,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from std_srvs.srv import Trigger
 from vocaltract.io.bag import BagError, BagWriter, COMPRESSIONS, DEFAULT_CHUNK_SIZE, qos_dict
 from vocaltract.errors import VocalTractError
 from vocaltract_ros.msg_definitions import full_definition, message_class, MessageTypeError
@@ -50,6 +56,11 @@ MAX_CHUNK_SIZE = 1 << 30
 DEFAULT_QOS_DEPTH = 1000
 #: Longest wait of one executor turn in main() [s]: how soon a write error ends the process.
 SPIN_TIMEOUT = 0.2
+#: After SIGINT/SIGTERM the recorder takes the messages still arriving until none has come for
+#: DRAIN_QUIET_S, at most DRAIN_S [s of wall time], then finishes the bag: a publisher that
+#: stopped just before the signal loses nothing that was on its way.
+DRAIN_QUIET_S = 0.25
+DRAIN_S = 10.0
 
 
 class RecorderError(VocalTractError):
@@ -129,8 +140,7 @@ class Recorder(Node):
         except InvalidParameterValueException as err:
             self._refuse(err)
         self._requested = self._requested_topics()
-        output = self.get_parameter('output').value or \
-            f'runs/rosbag2_{datetime.now():%Y_%m_%d-%H_%M_%S}'
+        output = self.get_parameter('output').value or default_output()
         try:
             self._bag = BagWriter(output,
                                   chunk_size=self.get_parameter('chunk_size').value,
@@ -150,6 +160,19 @@ class Recorder(Node):
             self.get_parameter('discovery_period').value, self._discover,
             clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._discover()
+        self._ready = self.create_service(Trigger, '~/ready', self._on_ready)
+
+    def _on_ready(self, request, response):
+        """``~/ready``: success once every requested topic that has publishers is subscribed
+        and matched on the recorder's side (a message published from then on is recorded)."""
+        waiting = [t for t in self._requested if t not in self._skipped
+                   and self.count_publishers(t) > 0 and (
+                       t not in self._subscriptions_by_topic
+                       or self._subscriptions_by_topic[t].get_publisher_count() == 0)]
+        response.success = not waiting
+        response.message = ('recording every requested topic that has publishers'
+                            if not waiting else f'not yet matched: {", ".join(waiting)}')
+        return response
 
     def _refuse(self, err):
         """Log why the node cannot start, release it and raise RecorderError."""
@@ -363,6 +386,24 @@ class Recorder(Node):
         super().destroy_node()
 
 
+def _drain(executor, recorder):
+    """Spin until no message has been written for DRAIN_QUIET_S (at most DRAIN_S)."""
+    deadline = time.monotonic() + DRAIN_S
+    last, quiet_since = recorder.message_counts(), time.monotonic()
+    while time.monotonic() < deadline and rclpy.ok() and not recorder.error:
+        executor.spin_once(timeout_sec=DRAIN_QUIET_S / 5)
+        counts = recorder.message_counts()
+        if counts != last:
+            last, quiet_since = counts, time.monotonic()
+        elif time.monotonic() - quiet_since > DRAIN_QUIET_S:
+            return
+
+
+def default_output():
+    """The bag folder when ``output`` is empty: ``runs/rosbag2_<date>-<time>``."""
+    return f'runs/rosbag2_{datetime.now():%Y_%m_%d-%H_%M_%S}'
+
+
 def main(args=None):
     """Run the recorder until SIGINT/SIGTERM; returns the exit status (0 = bag complete)."""
     stop = threading.Event()
@@ -385,6 +426,8 @@ def main(args=None):
         # never runs timers. The loop also ends the recording after a write error.
         while not stop.is_set() and rclpy.ok() and not recorder.error:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        if stop.is_set():
+            _drain(executor, recorder)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except VocalTractError as err:   # the recorder could not start (RecorderError), ...

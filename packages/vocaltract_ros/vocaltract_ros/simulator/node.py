@@ -9,6 +9,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -433,6 +434,14 @@ class Simulator(Node):
         return min(p.get_subscription_count() for p in (
             self._pub_clock, self._pub_articulators, self._pub_mesh, self._pub_muscles))
 
+    def wait_for_all_acked(self, timeout_s):
+        """Wait until every reliable subscriber has acknowledged every state published (at
+        most ``timeout_s`` per publisher); True if they all have."""
+        timeout = Duration(seconds=timeout_s)
+        return all(p.wait_for_all_acked(timeout) for p in (
+            self._pub_clock, self._pub_articulators, self._pub_mesh, self._pub_muscles,
+            self._pub_markers))
+
     def lateness_s(self):
         """Wall time by which each recent paced chunk was ready after its due time [s];
         negative = early (it then waited)."""
@@ -482,6 +491,8 @@ class Simulator(Node):
         mean_us = (stats['compute_s'] - compute0) / steps * 1e6 if steps else 0.0
         model = self._model
         publish_us = stats['publish_s'] / max(stats['publishes'], 1) * 1e6
+        late_ms = self._loop.lateness_s() * 1e3
+        period_ms = self._steps * model.dt * 1e3
         values = {
             'simulation_time_s': f'{sim_ns * 1e-9:.3f}',
             'paused': str(paused).lower(),
@@ -496,6 +507,11 @@ class Simulator(Node):
             'markers_published': str(stats['markers']),
             'publish_time_mean_us': f'{publish_us:.1f}',
             'paced_chunks': str(stats['paced_chunks']),
+            # lateness of the paced chunks so far (the last LATENESS_HISTORY of them)
+            'late_by_more_than_a_period': str(int(np.sum(late_ms > period_ms))),
+            'lateness_p50_ms': f'{np.percentile(late_ms, 50):.3f}' if late_ms.size else '',
+            'lateness_p99_ms': f'{np.percentile(late_ms, 99):.3f}' if late_ms.size else '',
+            'lateness_max_ms': f'{late_ms.max():.3f}' if late_ms.size else '',
             'input_source': self._loop.source,
             'command_basis': self._basis_source if self._basis is not None else 'unavailable',
             'lambda_timeout_s': f'{self._inputs.lambda_timeout_s:g}',
