@@ -12,8 +12,8 @@ simulator:
     # [Hz] (read-only); the period must be a whole number of steps (200 Hz = 5 steps).
     publish_rate_hz: 200.0
     # Rate of markers in simulation time [Hz] (read-only); the period must be a whole
-    # number of publish periods. 10 Hz is smooth enough in RViz/Foxglove; each MarkerArray
-    # costs about 1 ms of the simulation thread.
+    # number of publish periods. 10 Hz is smooth enough in RViz/Foxglove (a MarkerArray is
+    # written into a serialised template by the publisher thread, about as cheap as a state).
     marker_rate_hz: 10.0
     # start_configuration rest: lambda = rest lengths + this [m] until the first input
     # message (commands or lambda) and after a reset (read-only).

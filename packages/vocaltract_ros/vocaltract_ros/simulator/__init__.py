@@ -3,8 +3,9 @@
 A dedicated thread (not a ROS timer per step) advances :class:`vocaltract.physics.model.Model` in
 chunks of one publish period (``model.advance`` with the held lambda: a zero-order hold on
 the integrator's step grid), waits until the chunk's end is due on the wall clock
-(``real_time_factor``; 0 = as fast as possible) and then publishes, stamped with the
-simulation time at the end of the chunk:
+(``real_time_factor``; 0 = as fast as possible) and then hands the state to a publisher
+thread, which publishes it while the next chunk is integrated (in order, none dropped),
+stamped with the simulation time at the end of the chunk:
 
 - ``/clock`` (rosgraph_msgs/Clock), once per publish period;
 - ``articulator_state``, ``mesh_state``, ``muscle_state`` (vocaltract_msgs) every publish
@@ -82,8 +83,8 @@ Run::
 
 The node is split by responsibility: :mod:`.node` (the Node: parameters, subscriptions,
 services, publishers, diagnostics), :mod:`.inputs` (validation, the held input, the queue of
-stamped commands), :mod:`.loop` (the stepping and pacing thread), :mod:`.messages` (state
-templates, markers, diagnostics).
+stamped commands), :mod:`.loop` (the stepping and pacing thread and the publisher thread),
+:mod:`.messages` (serialised state and marker templates, diagnostics).
 """
 
 import sys

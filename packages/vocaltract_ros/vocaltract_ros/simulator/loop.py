@@ -1,12 +1,20 @@
 """The simulation loop: a thread that advances the model chunk by chunk, paces it and hands
-each state to the publishers (the node's docstring describes the timing).
+each state to a publisher thread (the node's docstring describes the timing).
 
 :class:`SimulationLoop` owns the model's state, the simulation time, pause, reset and the
 counters; the executor's callbacks reach them through its methods, under one lock (a
 ``threading.Condition`` shared with :class:`~vocaltract_ros.simulator.inputs.Inputs`).
+
+Stepping and publishing are decoupled by a bounded FIFO queue: the integration
+(``integrate.run``) releases the GIL, so while the loop thread integrates the next chunk the
+publisher thread serialises and publishes the last one on the other core, instead of the two
+taking turns. Every state is published, in order: when the publisher falls
+:data:`PUBLISH_QUEUE_CHUNKS` behind, the loop waits for it (``publish_wait_s``), and a stop
+publishes what is queued before it returns.
 """
 
 import collections
+import queue
 import threading
 import time
 
@@ -21,8 +29,14 @@ MAX_LAG_S = 0.25
 LATENESS_HISTORY = 100_000
 #: Longest wait of a reset request for the loop to take it [s].
 RESET_TIMEOUT_S = 5.0
-#: The loop's counters, all zero at start.
-COUNTERS = ('steps', 'compute_s', 'max_step_s', 'publish_s', 'publishes', 'paced_chunks',
+#: States the publisher thread may have queued before the loop waits for it [chunks].
+PUBLISH_QUEUE_CHUNKS = 8
+#: How often a wait on the publisher thread checks that it is still alive [s].
+PUBLISHER_POLL_S = 0.5
+#: The loop's counters, all zero at start (``publish_s``: the publisher thread's time;
+#: ``publish_wait_s``: the loop's waits for a full queue).
+COUNTERS = ('steps', 'compute_s', 'max_step_s', 'publish_s', 'publish_wait_s', 'publishes',
+            'paced_chunks',
             'deadline_misses', 'divergences', 'markers', 'lambda_rejected', 'lambda_accepted',
             'commands_rejected', 'commands_accepted', 'commands_late', 'command_wait_timeouts')
 
@@ -42,8 +56,8 @@ class SimulationLoop:
     start_state : vocaltract.physics.model.State
         State at start and after a reset.
     publish : callable
-        ``publish(state, lam, sim_ns, markers)``, called by the loop thread after each
-        chunk (and after a start or a reset).
+        ``publish(state, lam, sim_ns, markers)``, called by the publisher thread for each
+        chunk's state (and after a start or a reset), in order.
     logger : rclpy logger
     real_time_factor : float
         0 = as fast as possible; :attr:`real_time_factor` may be changed while running.
@@ -79,19 +93,34 @@ class SimulationLoop:
         self._stats = dict.fromkeys(COUNTERS, 0)
         self._lateness = collections.deque(maxlen=LATENESS_HISTORY)
         self._thread = threading.Thread(target=self._run, name='simulator_loop', daemon=True)
+        self._outbox = queue.Queue(maxsize=PUBLISH_QUEUE_CHUNKS)
+        self._queued = self._published_count = 0
+        self._publisher_done = threading.Condition(self.lock)
+        self._publisher = threading.Thread(target=self._run_publisher,
+                                           name='simulator_publisher', daemon=True)
 
     # -- control (any thread) -----------------------------------------------------------
 
     def start(self):
+        self._publisher.start()
         self._thread.start()
 
     def stop(self):
-        """Stop the loop (joins the thread); safe to call twice."""
+        """Stop the loop (joins the thread), then the publisher thread once it has published
+        every queued state; safe to call twice."""
         with self.lock:
             self._stop = True
             self.lock.notify_all()
         if self._thread.is_alive():
             self._thread.join()
+        while self._publisher.is_alive():
+            try:
+                self._outbox.put(None, timeout=PUBLISHER_POLL_S)
+                break
+            except queue.Full:
+                continue
+        if self._publisher.is_alive():
+            self._publisher.join()
 
     def pause(self):
         """Stop integrating (and /clock); returns whether it was already paused."""
@@ -156,12 +185,15 @@ class SimulationLoop:
     # -- the thread ---------------------------------------------------------------------
 
     def _run(self):
+        self._guarded(self._loop, 'the simulation loop')
+
+    def _guarded(self, body, what):
         try:
-            self._loop()
+            body()
         except Exception as err:  # noqa: B902 - a publish after shutdown raises RCLError
             if self._stop or not self._is_alive():
                 return  # SIGINT shut the context down before the node stopped the loop
-            self._log.fatal(f'the simulation loop stopped: {err!r}')
+            self._log.fatal(f'{what} stopped: {err!r}')
             raise
 
     def _wait_for_commands(self, last_start_ns):
@@ -234,7 +266,7 @@ class SimulationLoop:
                 started = True
                 if reset:
                     state = self.start_state if target is None else target
-                self._published(state, lam, sim_ns, markers=True)
+                self._published(state, lam, sim_ns, markers=True, wait=True)
                 if reset:
                     with self.lock:
                         self._resets_done = self._reset_requested
@@ -251,7 +283,8 @@ class SimulationLoop:
                 with self.lock:
                     self._inputs.forget()
                     self._stats['divergences'] += 1
-                self._published(state, self._inputs.initial_lambda, sim_ns, markers=True)
+                self._published(state, self._inputs.initial_lambda, sim_ns, markers=True,
+                                wait=True)
                 anchor = None
                 continue
             compute = time.perf_counter() - start
@@ -283,12 +316,39 @@ class SimulationLoop:
             publish_count += 1
             self._published(state, lam, sim_ns, markers=publish_count % self._per_marker == 0)
 
-    def _published(self, state, lam, sim_ns, markers):
+    def _published(self, state, lam, sim_ns, markers, wait=False):
+        """Queue a state for the publisher thread (waiting while the queue is full); with
+        ``wait``, return once it is published."""
+        item = (state, np.array(lam, float), sim_ns, markers)
         start = time.perf_counter()
+        while True:
+            if not self._publisher.is_alive():
+                raise RuntimeError('the publisher thread has stopped')
+            try:
+                self._outbox.put(item, timeout=PUBLISHER_POLL_S)
+                break
+            except queue.Full:
+                continue
+        self._queued += 1
         with self.lock:
-            self._sim_ns = sim_ns
-        self._publish(state, lam, sim_ns, markers)
-        with self.lock:
-            self._stats['publishes'] += 1
-            self._stats['markers'] += bool(markers)
-            self._stats['publish_s'] += time.perf_counter() - start
+            self._stats['publish_wait_s'] += time.perf_counter() - start
+            if wait:
+                while (self._published_count < self._queued and not self._stop
+                       and self._publisher.is_alive()):
+                    self._publisher_done.wait(PUBLISHER_POLL_S)
+
+    def _run_publisher(self):
+        self._guarded(self._publish_queued, 'the publisher thread')
+
+    def _publish_queued(self):
+        while (item := self._outbox.get()) is not None:
+            state, lam, sim_ns, markers = item
+            start = time.perf_counter()
+            self._publish(state, lam, sim_ns, markers)
+            with self.lock:
+                self._sim_ns = sim_ns
+                self._published_count += 1
+                self._stats['publishes'] += 1
+                self._stats['markers'] += bool(markers)
+                self._stats['publish_s'] += time.perf_counter() - start
+                self._publisher_done.notify_all()

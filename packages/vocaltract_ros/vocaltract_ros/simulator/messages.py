@@ -34,50 +34,65 @@ class MessageLayoutError(VocalTractError):
 
 
 class Serialised:
-    """A message serialised once (CDR), whose stamp and float64 fields are then written
+    """A message serialised once (CDR), whose stamps and float fields are then written
     straight into a copy of those bytes: publishing bytes skips rclpy's conversion of the
-    Python message (its string arrays, its field checks), about 3x cheaper.
+    Python message (its string arrays, its field checks, one object per point), about 3x
+    cheaper for the state messages and 20x for the markers.
 
-    The layout is found, not assumed: each float64 field is set to a distinct marker value
-    and the template is searched for its bytes (every marker found exactly once, arrays
+    The layout is found, not assumed: each changing number is set to a distinct marker value
+    and the template is searched for its bytes (every marker found exactly once, each array
     contiguous). Valid because every array has a fixed length and every string a fixed
     value for the node's lifetime.
 
     Parameters
     ----------
     msg : rclpy message
-        With its constant fields set.
-    stamp : str
-        Dotted path of its builtin_interfaces/Time (``header.stamp`` or ``clock``).
+        With its constant fields set; a sequence of messages named in ``arrays`` already
+        holds its (fixed) number of elements.
+    stamps : list of str
+        Dotted paths of its builtin_interfaces/Time fields (``header.stamp``, ``clock``,
+        ``markers[2].header.stamp``); :meth:`fill` sets them all to one time.
     scalars : list of str
         Dotted paths of the float64 scalars that change.
     arrays : list of (str, int)
-        float64[] fields that change and their (fixed) lengths.
+        Fields that change and their fixed lengths: a float64[] field (filled from
+        ``(length,)`` values), or a sequence of messages whose fields are all float64 or
+        all float32, such as geometry_msgs/Point or std_msgs/ColorRGBA (filled from
+        ``(length, fields)`` values).
     """
 
-    def __init__(self, msg, stamp, scalars=(), arrays=()):
+    def __init__(self, msg, stamps, scalars=(), arrays=()):
         self.msg_type = type(msg)
-        markers = iter(1.0e200 * (1.0 + 1e-6 * k) for k in itertools.count(1))
-
-        def node(path):
-            *parents, leaf = path.split('.')
-            obj = msg
-            for name in parents:
-                obj = getattr(obj, name)
-            return obj, leaf
-
+        doubles = iter(1.0e200 * (1.0 + 1e-6 * k) for k in itertools.count(1))
+        floats = iter(1.0e30 * (1.0 + 1e-5 * k) for k in itertools.count(1))
         scalar_values = []
         for path in scalars:
-            obj, leaf = node(path)
-            scalar_values.append(next(markers))
+            obj, leaf = _field(msg, path)
+            scalar_values.append(next(doubles))
             setattr(obj, leaf, scalar_values[-1])
-        array_values = []
-        for name, length in arrays:
-            array_values.append([next(markers) for _ in range(length)])
-            setattr(msg, name, array.array('d', array_values[-1]))
-        obj, leaf = node(stamp)
-        time_msg = getattr(obj, leaf)
-        time_msg.sec, time_msg.nanosec = 0x5A5A5A5A, 0x2B2B2B2B
+        layouts = []
+        for path, length in arrays:
+            obj, leaf = _field(msg, path)
+            elements = getattr(obj, leaf)
+            if isinstance(elements, list):   # a sequence of messages
+                types = set(type(elements[0]).get_fields_and_field_types().values())
+                if len(elements) != length or types not in ({'double'}, {'float'}):
+                    raise MessageLayoutError(f'{self.msg_type.__name__}.{path}: not '
+                                             f'{length} messages of float64 or float32 fields')
+                names = list(type(elements[0]).get_fields_and_field_types())
+                dtype, source = ('<f8', doubles) if types == {'double'} else ('<f4', floats)
+                values = [[next(source) for _ in names] for _ in elements]
+                for element, row in zip(elements, values):
+                    for name, value in zip(names, row):
+                        setattr(element, name, value)
+            else:
+                dtype, values = '<f8', [[next(doubles)] for _ in range(length)]
+                setattr(obj, leaf, array.array('d', [v for v, in values]))
+            layouts.append((path, dtype, np.array(values, dtype)))
+        for i, path in enumerate(stamps):
+            obj, leaf = _field(msg, path)
+            time_msg = getattr(obj, leaf)
+            time_msg.sec, time_msg.nanosec = 0x5A5A0000 + i, 0x2B2B0000 + i
         raw = serialize_message(msg)
         if raw[:2] != b'\x00\x01':
             raise MessageLayoutError(f'{self.msg_type.__name__}: not little-endian CDR')
@@ -89,27 +104,42 @@ class Serialised:
                                          f'its serialised form')
             return at
 
-        self._sec = find(struct.pack('<i', 0x5A5A5A5A), stamp + '.sec')
-        self._nanosec = find(struct.pack('<I', 0x2B2B2B2B), stamp + '.nanosec')
+        self._stamps = [(find(struct.pack('<i', 0x5A5A0000 + i), path + '.sec'),
+                         find(struct.pack('<I', 0x2B2B0000 + i), path + '.nanosec'))
+                        for i, path in enumerate(stamps)]
         self._scalars = [find(struct.pack('<d', v), p) for v, p in zip(scalar_values, scalars)]
         self._arrays = []
-        for values, (name, length) in zip(array_values, arrays):
-            at = find(struct.pack('<d', values[0]), name)
-            if raw[at:at + 8 * length] != struct.pack(f'<{length}d', *values):
-                raise MessageLayoutError(f'{self.msg_type.__name__}.{name}: not contiguous')
-            self._arrays.append((at, length))
-        self._template = bytearray(raw)
+        for path, dtype, values in layouts:
+            at = find(values.tobytes()[:values.itemsize], path)
+            if raw[at:at + values.nbytes] != values.tobytes():
+                raise MessageLayoutError(f'{self.msg_type.__name__}.{path}: not contiguous')
+            self._arrays.append((at, dtype, values.shape))
+        self._template = bytes(raw)
 
     def fill(self, sec, nanosec, scalars=(), arrays=()):
         """The serialised message with this stamp and these values (template order)."""
         buf = bytearray(self._template)
-        struct.pack_into('<i', buf, self._sec, sec)
-        struct.pack_into('<I', buf, self._nanosec, nanosec)
+        for at_sec, at_nanosec in self._stamps:
+            struct.pack_into('<i', buf, at_sec, sec)
+            struct.pack_into('<I', buf, at_nanosec, nanosec)
         for at, value in zip(self._scalars, scalars):
             struct.pack_into('<d', buf, at, value)
-        for (at, length), values in zip(self._arrays, arrays):
-            buf[at:at + 8 * length] = np.ascontiguousarray(values, dtype='<f8').tobytes()
+        for (at, dtype, shape), values in zip(self._arrays, arrays):
+            np.frombuffer(buf, dtype, int(np.prod(shape)), at).reshape(shape)[...] = \
+                np.reshape(values, shape)
         return bytes(buf)
+
+
+def _field(msg, path):
+    """(object, field name) of a dotted path such as ``markers[2].pose.position.x``."""
+    *parents, leaf = path.split('.')
+    obj = msg
+    for name in parents:
+        name, _, index = name.partition('[')
+        obj = getattr(obj, name)
+        if index:
+            obj = obj[int(index.rstrip(']'))]
+    return obj, leaf
 
 
 def stamp(ns):
@@ -152,16 +182,16 @@ class StateMessages:
         bones = list(model.bones(state))
         points = [f'{name}.{axis}' for name in ('mn', *[n for n, _ in self._landmark_nodes])
                   for axis in 'xy']
-        self._clock = Serialised(ClockMsg(), 'clock')
+        self._clock = Serialised(ClockMsg(), ['clock'])
         self._states = (
-            Serialised(ArticulatorState(header=Header(frame_id=FRAME_ID)), 'header.stamp',
+            Serialised(ArticulatorState(header=Header(frame_id=FRAME_ID)), ['header.stamp'],
                        scalars=bones + points),
             Serialised(MeshState(header=Header(frame_id=FRAME_ID), rows=geometry.rows,
-                                 cols=geometry.cols), 'header.stamp',
+                                 cols=geometry.cols), ['header.stamp'],
                        arrays=[(name, n_nodes) for name in MESH_ARRAYS]),
             Serialised(MuscleState(header=Header(frame_id=FRAME_ID),
                                    fibre_names=list(model.fibre_names),
-                                   muscle_names=list(model.fibre_muscles)), 'header.stamp',
+                                   muscle_names=list(model.fibre_muscles)), ['header.stamp'],
                        arrays=[(name, n_fibres) for name in MUSCLE_ARRAYS]))
 
     def values(self, state, lam):
@@ -201,53 +231,75 @@ class StateMessages:
 
 
 class MarkerBuilder:
-    """MarkerArray of a state: tongue mesh, palate, jaw/hyoid/larynx spheres, fibres coloured
-    by force (blue slack .. red at f_max), frame :data:`FRAME_ID`."""
+    """MarkerArray of a state, serialised (a :class:`Serialised` template): tongue mesh,
+    palate, jaw/hyoid/larynx spheres, fibres coloured by force (blue slack .. red at f_max),
+    frame :data:`FRAME_ID`.
+
+    Parameters
+    ----------
+    model : vocaltract.physics.model.Model
+    """
+
+    #: Namespaces of the markers, in the array's order.
+    NAMESPACES = ('tongue', 'palate', 'jaw', 'hyoid', 'larynx', 'fibres')
 
     def __init__(self, model):
         self._model = model
-        self._edges = mesh_edges(model.geometry.elements)
+        self._edges = mesh_edges(model.geometry.elements).ravel()
         self._fmax = np.asarray(model.geometry.fibre_f_max, float)
-        self._palate = [Point(x=float(p[0]), y=float(p[1])) for p in model.geometry.palate]
+        ptr = np.asarray(model.kernel.fib_ptr)
+        #: Each fibre segment's two points (2 S,) into the fibres' points, and its fibre.
+        self._segments = np.array([j for i in range(len(ptr) - 1)
+                                   for a in range(ptr[i], ptr[i + 1] - 1) for j in (a, a + 1)],
+                                  int)
+        self._segment_fibre = np.searchsorted(ptr, self._segments, side='right') - 1
 
-    def __call__(self, state, lam, sim_ns):
-        model = self._model
-        header = Header(stamp=stamp(sim_ns), frame_id=FRAME_ID)
-
-        def marker(ns, kind, points=(), colour=(1.0, 1.0, 1.0)):
-            m = Marker(header=header, ns=ns, id=0, type=kind, action=Marker.ADD,
-                       points=[Point(x=float(p[0]), y=float(p[1])) for p in points],
-                       color=_colour(*colour))
+        def marker(ns, kind, points=0, colours=0, colour=(1.0, 1.0, 1.0)):
+            m = Marker(header=Header(frame_id=FRAME_ID), ns=ns, id=0, type=kind,
+                       action=Marker.ADD, points=[Point() for _ in range(points)],
+                       colors=[ColorRGBA() for _ in range(colours)], color=_colour(*colour))
             m.pose.orientation.w = 1.0
             m.scale = Vector3(x=LINE_WIDTH_M)
             return m
 
-        x = model.node_positions(state)
-        tongue = marker('tongue', Marker.LINE_LIST, x[self._edges.ravel()], (0.9, 0.4, 0.4))
+        tongue = marker('tongue', Marker.LINE_LIST, self._edges.size, colour=(0.9, 0.4, 0.4))
         palate = marker('palate', Marker.LINE_STRIP, colour=(0.8, 0.8, 0.8))
-        palate.points = self._palate      # the palate never moves
-        bones = model.bones(state)
-        centres = {'jaw': model.landmarks(state)['MN'],
-                   'hyoid': (bones['hyoid_x'], bones['hyoid_y']),
-                   'larynx': (model.geometry.larynx[0], bones['larynx_height'])}
-        spheres = []
-        for ns, centre in centres.items():
-            sphere = marker(ns, Marker.SPHERE, colour=(0.9, 0.9, 0.6))
-            sphere.pose.position = Point(x=float(centre[0]), y=float(centre[1]))
+        palate.points = [Point(x=float(p[0]), y=float(p[1])) for p in model.geometry.palate]
+        spheres = [marker(ns, Marker.SPHERE, colour=(0.9, 0.9, 0.6))
+                   for ns in self.NAMESPACES[2:5]]
+        for sphere in spheres:
             sphere.scale = Vector3(x=SPHERE_DIAMETER_M, y=SPHERE_DIAMETER_M,
                                    z=SPHERE_DIAMETER_M)
-            spheres.append(sphere)
+        n = self._segments.size
+        fibres = marker('fibres', Marker.LINE_LIST, n, n)
+        self._template = Serialised(
+            MarkerArray(markers=[tongue, palate, *spheres, fibres]),
+            [f'markers[{i}].header.stamp' for i in range(len(self.NAMESPACES))],
+            scalars=[f'markers[{i}].pose.position.{axis}' for i in (2, 3, 4) for axis in 'xy'],
+            arrays=[('markers[0].points', self._edges.size), ('markers[5].points', n),
+                    ('markers[5].colors', n)])
+
+    def __call__(self, state, lam, sim_ns):
+        """The serialised MarkerArray (bytes) of ``state`` at ``sim_ns``."""
+        model = self._model
+        bones = model.bones(state)
+        centres = (model.landmarks(state)['MN'], (bones['hyoid_x'], bones['hyoid_y']),
+                   (model.geometry.larynx[0], bones['larynx_height']))
         level = np.clip(model.muscle_state(state, lam)['force'] / self._fmax, 0.0, 1.0)
-        fibres = marker('fibres', Marker.LINE_LIST)
-        segments, colours = [], []
-        for i, path in enumerate(model.fibre_paths(state)):
-            colour = _colour(level[i], 0.2, 1.0 - level[i])
-            for a, b in zip(path[:-1], path[1:]):
-                segments += [a, b]
-                colours += [colour, colour]
-        fibres.points = [Point(x=float(p[0]), y=float(p[1])) for p in segments]
-        fibres.colors = colours
-        return MarkerArray(markers=[tongue, palate, *spheres, fibres])
+        level = level[self._segment_fibre]
+        n = model.ndof
+        points = system.fibre_points(model.kernel, state.y[:n], state.y[n:2 * n])[0]
+
+        def xyz(xy):
+            return np.column_stack((xy, np.zeros(len(xy))))
+
+        colours = np.column_stack((level, np.full(level.size, 0.2), 1.0 - level,
+                                   np.ones(level.size)))
+        sec, nanosec = divmod(sim_ns, 1_000_000_000)
+        return self._template.fill(
+            sec, nanosec, [float(c) for centre in centres for c in centre[:2]],
+            [xyz(model.node_positions(state)[self._edges]), xyz(points[self._segments]),
+             colours])
 
 
 def diagnostic_status(name, values, paused, rtf, achieved, basis_missing, divergences):

@@ -41,7 +41,7 @@ DEFAULT_LAMBDA_TIMEOUT_S = 0.5
 MAX_LAMBDA_TIMEOUT_S = 3600.0
 #: Default rates [Hz, simulation time].
 DEFAULT_PUBLISH_RATE_HZ = 200.0
-DEFAULT_MARKER_RATE_HZ = 10.0  # a MarkerArray costs ~1 ms to build and convert
+DEFAULT_MARKER_RATE_HZ = 10.0
 #: Default and largest start offset of lambda from the rest lengths [m].
 DEFAULT_LAMBDA_OFFSET_M = -0.002
 MAX_LAMBDA_OFFSET_M = 0.05
@@ -452,7 +452,7 @@ class Simulator(Node):
         ``simulation_time_ns``, read at one instant."""
         return self._loop.statistics()
 
-    # -- publishing (the loop thread) -----------------------------------------------------
+    # -- publishing (the loop's publisher thread) ------------------------------------------
 
     def _publish_state(self, state, lam, sim_ns, markers):
         clock, articulators, mesh, muscles = self._messages.serialise(state, lam, sim_ns)
