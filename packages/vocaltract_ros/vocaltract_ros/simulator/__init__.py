@@ -15,8 +15,11 @@ stamped with the simulation time at the end of the chunk:
   log line every 5 s.
 
 Inputs (both held between messages: a zero-order hold, applied from the start of the next
-chunk, i.e. on the step grid, at most one publish period after the message arrives; the
-message stamp is not used, except with ``command_timing:=stamp``, below):
+chunk, i.e. on the step grid; the message stamp is not used, except with
+``command_timing:=stamp``, below). Paced, a chunk reads its input as late as it can still be
+ready on time (``loop.LEAD_FACTOR`` x its recent compute time plus a margin before it is due,
+``input_lead_ms`` in ``diagnostics``), so a message is in the state published at most one
+publish period plus that lead after it arrives:
 
 - ``commands`` (vocaltract_msgs/Commands): six commands [SD units] and cocontraction
   [fraction], mapped to lambda through the command basis (:mod:`vocaltract.control.commands`, file

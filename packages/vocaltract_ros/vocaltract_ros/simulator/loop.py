@@ -25,6 +25,16 @@ from vocaltract_ros.simulator.inputs import SOURCE_COMMANDS, SOURCE_LAMBDA, SOUR
 #: Pacing: a chunk later than this behind its due time re-anchors the clock instead of
 #: catching up [s of wall time].
 MAX_LAG_S = 0.25
+#: Paced, a chunk's input is read this long before the chunk is due [s of wall time]:
+#: LEAD_FACTOR x the 95th percentile of the last LEAD_WINDOW chunks' compute times plus
+#: LEAD_MARGIN_S (the hand-off to the publisher thread, the sleep's wake-up), at most one
+#: period (which it is until LEAD_WINDOW_MIN chunks have been timed). Reading the input late
+#: instead of right after the previous publish shortens the input's latency from 1-2 publish
+#: periods to 0-1 period plus the lead.
+LEAD_FACTOR = 1.5
+LEAD_MARGIN_S = 0.001
+LEAD_WINDOW = 200
+LEAD_WINDOW_MIN = 20
 #: Paced chunks whose lateness is kept (``lateness_s``).
 LATENESS_HISTORY = 100_000
 #: Longest wait of a reset request for the loop to take it [s].
@@ -92,6 +102,9 @@ class SimulationLoop:
         self._source = SOURCE_START
         self._stats = dict.fromkeys(COUNTERS, 0)
         self._lateness = collections.deque(maxlen=LATENESS_HISTORY)
+        self._computes = collections.deque(maxlen=LEAD_WINDOW)
+        self._lead_s = None   # None: one period
+        self._timed = 0
         self._thread = threading.Thread(target=self._run, name='simulator_loop', daemon=True)
         self._outbox = queue.Queue(maxsize=PUBLISH_QUEUE_CHUNKS)
         self._queued = self._published_count = 0
@@ -168,10 +181,11 @@ class SimulationLoop:
         return self._source
 
     def statistics(self, reset_max_step=False):
-        """A copy of the counters with ``simulation_time_ns``, read at one instant;
-        ``reset_max_step`` starts a new ``max_step_s`` window."""
+        """A copy of the counters with ``simulation_time_ns`` and ``input_lead_s`` (how long
+        before its due time a paced chunk reads its input, None = one period), read at one
+        instant; ``reset_max_step`` starts a new ``max_step_s`` window."""
         with self.lock:
-            out = dict(self._stats, simulation_time_ns=self._sim_ns)
+            out = dict(self._stats, simulation_time_ns=self._sim_ns, input_lead_s=self._lead_s)
             if reset_max_step:
                 self._stats['max_step_s'] = 0.0
         return out
@@ -250,6 +264,8 @@ class SimulationLoop:
         started = False
         anchor = None  # (wall time [s], sim_ns, rtf) of the pacing origin
         while True:
+            if anchor is not None:
+                self._wait_to_read_input(anchor, sim_ns + steps * dt_ns)
             with self.lock:
                 if self._paused:
                     anchor = None
@@ -288,6 +304,7 @@ class SimulationLoop:
                 anchor = None
                 continue
             compute = time.perf_counter() - start
+            self._time_compute(compute, steps * model.dt)
             state = new_state
             sim_ns += steps * dt_ns
             with self.lock:
@@ -315,6 +332,34 @@ class SimulationLoop:
                 anchor = None
             publish_count += 1
             self._published(state, lam, sim_ns, markers=publish_count % self._per_marker == 0)
+
+    def _wait_to_read_input(self, anchor, end_ns):
+        """Paced: sleep until the input lead before the due time of the chunk that ends at
+        ``end_ns`` (a stop, reset, pause or change of real_time_factor ends it early)."""
+        rtf = self.real_time_factor
+        if rtf != anchor[2] or rtf <= 0.0:
+            return
+        due = anchor[0] + (end_ns - anchor[1]) * 1e-9 / rtf
+        lead = self._lead_s
+        wait = due - (lead if lead is not None else self._steps * self._model.dt / rtf) \
+            - time.monotonic()
+        if wait > 0.0:
+            with self.lock:
+                self.lock.wait_for(lambda: self._stop or self._paused or
+                                   self._reset_requested != self._resets_done or
+                                   self.real_time_factor != rtf, timeout=wait)
+
+    def _time_compute(self, compute, period_sim_s):
+        """Keep a chunk's compute time [s] and renew the input lead (LEAD_FACTOR)."""
+        computes = self._computes
+        computes.append(compute)
+        self._timed += 1
+        if self._timed >= LEAD_WINDOW_MIN and self._timed % LEAD_WINDOW_MIN == 0:
+            rtf = self.real_time_factor
+            period = period_sim_s / rtf if rtf > 0.0 else period_sim_s
+            lead = LEAD_FACTOR * float(np.percentile(computes, 95)) + LEAD_MARGIN_S
+            with self.lock:
+                self._lead_s = min(lead, period)
 
     def _published(self, state, lam, sim_ns, markers, wait=False):
         """Queue a state for the publisher thread (waiting while the queue is full); with

@@ -506,6 +506,9 @@ class Simulator(Node):
             'publishes': str(stats['publishes']),
             'markers_published': str(stats['markers']),
             'publish_time_mean_us': f'{publish_us:.1f}',
+            'publish_wait_s': f'{stats["publish_wait_s"]:.3f}',
+            'input_lead_ms': (f'{stats["input_lead_s"] * 1e3:.3f}'
+                              if stats['input_lead_s'] is not None else ''),
             'paced_chunks': str(stats['paced_chunks']),
             # lateness of the paced chunks so far (the last LATENESS_HISTORY of them)
             'late_by_more_than_a_period': str(int(np.sum(late_ms > period_ms))),
