@@ -115,3 +115,10 @@ integrator:
   newton_tol_angle_rad: 1.0e-7
   newton_tol_force_n: 1.0e-6
   newton_max_iterations: 8
+  # Newton matrix kept as a dense inverse below this many unknowns, as the envelope LDL^T
+  # factor of the matrix from there on (vocaltract.physics.envelope); measured with
+  # `vocaltract bench sim --json` (see its "threshold" table): MEASURED_BELOW
+  newton_envelope_min_dof: 200
+  # Broyden corrections kept with an envelope factor (each costs 4 ndof per solve); once
+  # full, the factor is used as it is until the iteration stops contracting and rebuilds it
+  newton_max_broyden_updates: 30

@@ -384,11 +384,14 @@ def test_sec2d_trials_on_two_workers_match_one_process(tmp_path):
                       progress=False, jobs=jobs)
         runs[jobs] = dynamics.in_core_trials(model, basis, trials, cfg, ctx)
     assert len(runs[1]["results"]) == len(trials) and runs[1]["failed"] == []
-    # Equal to the Newton tolerance, not bitwise: a model keeps its Newton matrix from one
-    # trial to the next, and here the second trial runs on another worker's fresh model.
+    # Equal to the Newton tolerance, not bitwise: a model keeps its Newton matrix (and the
+    # contraction rate of its stopping rule) from one trial to the next, and here the second
+    # trial runs on another worker's fresh model.
+    newton_tol = model.params["integrator"]["newton_tol_position_m"]
     for a, b in zip(runs[1]["results"], runs[2]["results"]):
         assert a["trial"] == b["trial"]
         for coord, x in a["analysis"]["coordinates"].items():
             y = b["analysis"]["coordinates"][coord]
             assert y["lag_deg"] == pytest.approx(x["lag_deg"], abs=1e-3), coord
-            assert y["amplitude_m"] == pytest.approx(x["amplitude_m"], rel=1e-5), coord
+            assert y["amplitude_m"] == pytest.approx(x["amplitude_m"], rel=1e-5,
+                                                     abs=newton_tol), coord

@@ -221,3 +221,39 @@ def test_muscle_model_shapes():
         assert muscles.force_velocity(-100.0 * one, one, fv[name])[0] >= 0.0
     assert (muscles.force_velocity(-1.0 * one, one, fv["slow"])[0]
             < muscles.force_velocity(-1.0 * one, one, fv["fast"])[0])
+
+
+def test_envelope_factor_solves_the_newton_matrix():
+    """The envelope LDL^T factor of the Newton matrix (12 x 16 mesh, a moving, loaded
+    state) solves it as numpy's dense solver does: the envelope of
+    :func:`system.newton_pattern` holds every nonzero of the matrix."""
+    from vocaltract.physics import envelope
+    m = Model.from_config(12, 16)
+    k = m.kernel
+    rng = np.random.default_rng(3)
+    q = m.rest_configuration() + 1e-4 * rng.standard_normal(k.ndof)
+    qd = 1e-2 * rng.standard_normal(k.ndof)
+    s = system.newton_matrix(k, q, qd, np.full(k.n_fibres, 2.0), 2e-3 / 3)
+    first, ptr = envelope.envelope(system.newton_pattern(k), k.ndof)
+    rows, cols = np.nonzero(np.tril(s))
+    assert np.all(cols >= first[rows])                    # nothing outside the envelope
+    low, diag = np.zeros(ptr[-1]), np.zeros(k.ndof)
+    assert envelope.factor(s, first, ptr, low, diag)
+    b = rng.standard_normal(k.ndof)
+    x = envelope.solve(first, ptr, low, diag, b)
+    assert np.allclose(x, np.linalg.solve(s, b), rtol=1e-9, atol=1e-12 * np.abs(x).max())
+    assert ptr[-1] < 0.2 * k.ndof ** 2                     # and it is sparse
+
+
+def test_envelope_and_dense_newton_matrices_give_the_same_motion():
+    """The Newton matrix form changes the iteration, not the solution: 0.3 s of the
+    benchmark input on the 12 x 16 mesh with the dense inverse and with the envelope
+    factor agree to a few Newton tolerances (1e-8 m)."""
+    from vocaltract.analysis import bench
+    runs = []
+    for threshold in (0, 10 ** 9):
+        m = Model.from_config(12, 16, overrides={
+            "integrator": {"newton_envelope_min_dof": threshold}})
+        assert m.envelope == (threshold == 0)
+        runs.append(m.simulate(bench.cyclic_input(m), 0.3, record_every=10).nodes)
+    assert np.abs(runs[0] - runs[1]).max() < 1e-7

@@ -103,22 +103,10 @@ def cmd_bench(args) -> int:
         return 0
     if args.what != "sim":
         raise SystemExit(f"unknown benchmark {args.what!r}; available: sim, fit")
-    from vocaltract.analysis.bench import run_sim_bench
+    from vocaltract.analysis.bench import print_sim_bench, run_sim_bench
 
-    result = run_sim_bench(duration=args.duration)
-    if args.json:
-        _print_json(result)
-    else:
-        print(f"fixed-step BDF2 (6x8, {result['dof']} DOF): {result['us_per_step']:.1f} us/step,"
-              f" real-time factor {result['real_time_factor']:.1f}")
-        ref = result["reference"]
-        print(f"reference {ref['method']}: {ref['us_per_step']:.1f} us/step")
-        print(f"speed-up vs reference: {result['speedup_vs_reference']:.1f}x; "
-              f"max node error {1e3 * result['max_node_error_m']:.4f} mm")
-        print(f"{'mesh':>8s} {'DOF':>6s} {'us/step':>10s}")
-        for row in result["scaling"]:
-            print(f"{row['rows']:>3d}x{row['cols']:<4d} {row['dof']:>6d} "
-                  f"{row['us_per_step']:>10.1f}")
+    result = run_sim_bench(duration=args.duration, profile=args.profile)
+    _print_json(result) if args.json else print_sim_bench(result)
     return 0
 
 
@@ -168,6 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: benchmark.solvers)")
     p.add_argument("--no-baseline", action="store_true",
                    help="fit: leave out the benchmark baseline (the previous fitter)")
+    p.add_argument("--profile", action="store_true",
+                   help="sim: cost per part of a step (us) at each mesh size")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 

@@ -14,8 +14,10 @@ import sys
 import time
 
 import numpy as np
+from numba import njit
 
 from vocaltract.analysis import reference
+from vocaltract.physics import integrate, muscles, system
 from vocaltract.physics.model import Model
 
 TONIC_M = 0.003
@@ -40,7 +42,8 @@ def time_fixed_step(model: Model, duration: float):
     """Run ``duration`` s from rest; returns (seconds per step, times, trajectory, work).
 
     ``work`` holds the integrator's work per step of the timed run: residual evaluations,
-    Newton matrix builds, Newton attempts that failed with a kept matrix, and the process
+    Newton matrix builds, Newton iterations, Newton attempts that failed with a kept
+    matrix, and the process
     CPU time per step (s; less sensitive than the wall clock to other load on the machine).
     """
     lam = cyclic_input(model)
@@ -48,14 +51,16 @@ def time_fixed_step(model: Model, duration: float):
     times = model.dt * np.arange(1, steps + 1)
     lambdas = np.array([lam(t) for t in times])
     model.advance(model.rest_state(), lambdas[:5])          # compile and warm up
-    before = np.array([model.nfev, model.njev, model.nfail])
+    before = np.array([model.nfev, model.njev, model.nfail, model.nnewton])
     start, cpu = time.perf_counter(), time.process_time()
     final, out = model.advance(model.rest_state(), lambdas, record_every=1)
     elapsed, cpu = time.perf_counter() - start, time.process_time() - cpu
-    nfev, njev, nfail = (np.array([model.nfev, model.njev, model.nfail]) - before) / steps
+    nfev, njev, nfail, nnewton = (np.array([model.nfev, model.njev, model.nfail,
+                                            model.nnewton]) - before) / steps
     work = {"residuals_per_step": float(nfev), "matrix_builds_per_step": float(njev),
+            "iterations_per_step": float(nnewton),
             "failed_attempts_per_step": float(nfail), "cpu_s_per_step": cpu / steps}
-    return elapsed / steps, times, out, work
+    return elapsed / steps, times, out, work, final
 
 
 def node_error(model: Model, y_a: np.ndarray, y_b: np.ndarray) -> float:
@@ -70,11 +75,16 @@ def node_error(model: Model, y_a: np.ndarray, y_b: np.ndarray) -> float:
 
 def run_sim_bench(duration: float = 2.0, scaling_duration: float = 0.2,
                   meshes=((6, 8), (12, 16), (24, 32)), rtol: float = 1e-7,
-                  atol: float = 1e-10, log=sys.stderr) -> dict:
-    """Measure our step, the scipy reference, their agreement, and scaling with DOF."""
+                  atol: float = 1e-10, profile: bool = False, log=sys.stderr) -> dict:
+    """Measure our step, the scipy reference, their agreement, and scaling with DOF.
+
+    The scaling table times each mesh with both Newton matrix forms (dense inverse and
+    envelope factor, ``integrator.newton_envelope_min_dof``); ``exponent`` is the
+    least-squares slope of log(CPU time per step) against log(DOF) with the configured
+    form. ``profile`` adds :func:`profile_step` per mesh (configured form)."""
     model = Model.from_config()
     print(f"[bench] fixed-step BDF2, {duration} s of the 6x8 model...", file=log)
-    per_step, times, ours, work = time_fixed_step(model, duration)
+    per_step, times, ours, work, _ = time_fixed_step(model, duration)
     print(f"[bench] {1e6 * per_step:.1f} us/step; scipy BDF reference "
           f"(rtol={rtol}, atol={atol}, method of steps)...", file=log)
     start = time.perf_counter()
@@ -87,19 +97,33 @@ def run_sim_bench(duration: float = 2.0, scaling_duration: float = 0.2,
           f"max node error {1e3 * error:.4f} mm", file=log)
     scaling = []
     for rows, cols in meshes:
-        m = Model.from_config(rows, cols)
-        us, _, _, mwork = time_fixed_step(m, scaling_duration)
-        scaling.append({"rows": rows, "cols": cols, "dof": m.ndof,
-                        "unknowns": int(m.tol.size), "us_per_step": 1e6 * us,
-                        "cpu_us_per_step": 1e6 * mwork["cpu_s_per_step"],
-                        "residuals_per_step": mwork["residuals_per_step"],
-                        "matrix_builds_per_step": mwork["matrix_builds_per_step"]})
-        print(f"[bench] {rows}x{cols}: {m.ndof} DOF, {1e6 * us:.1f} us/step", file=log)
+        configured = Model.from_config(rows, cols)
+        for form in ("dense", "envelope"):
+            threshold = 0 if form == "envelope" else 10 ** 9
+            m = Model.from_config(rows, cols, overrides={
+                "integrator": {"newton_envelope_min_dof": threshold}})
+            us, _, _, mwork, final = time_fixed_step(m, scaling_duration)
+            row = {"rows": rows, "cols": cols, "dof": m.ndof, "unknowns": int(m.tol.size),
+                   "newton": form, "configured": m.envelope == configured.envelope,
+                   "us_per_step": 1e6 * us, "cpu_us_per_step": 1e6 * mwork["cpu_s_per_step"],
+                   "residuals_per_step": mwork["residuals_per_step"],
+                   "iterations_per_step": mwork["iterations_per_step"],
+                   "matrix_builds_per_step": mwork["matrix_builds_per_step"]}
+            if profile and row["configured"]:
+                lam = cyclic_input(m)(final.t)
+                row["profile_us"] = profile_step(m, final, lam, mwork)
+            scaling.append(row)
+            print(f"[bench] {rows}x{cols}: {m.ndof} DOF, {form}: {1e6 * us:.1f} us/step "
+                  f"(CPU {row['cpu_us_per_step']:.1f})", file=log)
+    chosen = [r for r in scaling if r["configured"]]
+    exponent = float(np.polyfit(np.log([r["dof"] for r in chosen]),
+                                np.log([r["cpu_us_per_step"] for r in chosen]), 1)[0])
     return {
         "duration_s": duration, "dt_s": model.dt, "dof": model.ndof,
         "us_per_step": 1e6 * per_step, "real_time_factor": model.dt / per_step,
         "cpu_us_per_step": 1e6 * work["cpu_s_per_step"],
         "residuals_per_step": work["residuals_per_step"],
+        "iterations_per_step": work["iterations_per_step"],
         "matrix_builds_per_step": work["matrix_builds_per_step"],
         "failed_attempts_per_step": work["failed_attempts_per_step"],
         "reference": {"method": "scipy.integrate.solve_ivp BDF, method of steps for the "
@@ -108,4 +132,165 @@ def run_sim_bench(duration: float = 2.0, scaling_duration: float = 0.2,
         "speedup_vs_reference": ref_per_step / per_step,
         "max_node_error_m": error,
         "scaling": scaling,
+        "scaling_exponent": exponent,
     }
+
+
+def print_sim_bench(result: dict) -> None:
+    """The human-readable form of :func:`run_sim_bench`'s result."""
+    print(f"fixed-step BDF2 (6x8, {result['dof']} DOF): {result['us_per_step']:.1f} us/step "
+          f"(CPU {result['cpu_us_per_step']:.1f}), real-time factor "
+          f"{result['real_time_factor']:.1f}, {result['residuals_per_step']:.2f} residual "
+          f"evaluations per step")
+    ref = result["reference"]
+    print(f"reference {ref['method']}: {ref['us_per_step']:.1f} us/step")
+    print(f"speed-up vs reference: {result['speedup_vs_reference']:.1f}x; "
+          f"max node error {1e3 * result['max_node_error_m']:.4f} mm")
+    print(f"{'mesh':>8s} {'DOF':>6s} {'Newton':>9s} {'us/step':>10s} {'CPU us':>10s} "
+          f"{'res/step':>9s}")
+    for row in result["scaling"]:
+        mark = "*" if row["configured"] else " "
+        print(f"{row['rows']:>3d}x{row['cols']:<4d} {row['dof']:>6d} {row['newton']:>8s}{mark} "
+              f"{row['us_per_step']:>10.1f} {row['cpu_us_per_step']:>10.1f} "
+              f"{row['residuals_per_step']:>9.2f}")
+    print(f"(* configured form) CPU time per step ~ DOF^{result['scaling_exponent']:.2f}")
+    rows = [r for r in result["scaling"] if "profile_us" in r]
+    if rows:
+        print("profile, us per step: " + " ".join(f"{p:>13s}" for p in PROFILE_PARTS))
+        for row in rows:
+            mesh = f"{row['rows']}x{row['cols']}"
+            print(f"{mesh:>21s} " + " ".join(f"{row['profile_us'][p]:>13.1f}"
+                                             for p in PROFILE_PARTS))
+
+
+#: Parts of :func:`profile_step`, in the order printed.
+PROFILE_PARTS = ("kinematics", "fibres", "FE", "contact", "residual", "Newton solve",
+                 "Newton matrix")
+
+
+def profile_step(model: Model, state, lam, work: dict, reps: int = 2000) -> dict:
+    """Cost of each part of a step (us per step) at ``state``: the part's time per call
+    (best of 5 compiled loops of ``reps`` calls) times its calls per step from ``work``
+    (:func:`time_fixed_step`). Parts: ``kinematics`` (node and fibre point states),
+    ``fibres`` (lengths, tensions, ``J_l^T f``), ``FE`` (tongue elastic, damping, gravity
+    and inertia forces projected on Q), ``contact``; each once per residual evaluation;
+    ``residual`` the whole residual evaluation (the four parts and the bones' terms);
+    ``Newton solve`` one application of the kept inverse (dense product or envelope solve
+    plus its Broyden corrections) per Newton iteration and a Broyden update per iteration
+    after the first; ``Newton matrix`` building and inverting/factoring the matrix, times
+    the builds per step."""
+    k = model.kernel
+    n = k.ndof
+    q, qd = state.y[:n].copy(), state.y[n:2 * n].copy()
+    force = state.y[2 * n:2 * n + k.n_fibres].copy()
+    gamma = 2.0 * model.dt / 3.0
+    h = state.y.copy()
+    u = qd.copy()
+    f_known = state.y[2 * n:].copy()
+    nw = model._newton
+    res = integrate.residual(k, u, h, gamma, lam, lam, lam, True, f_known)
+    du = -integrate.apply_inverse(nw, res, False)
+    calls = {
+        "kinematics": (_kinematics, (k, q, qd)),
+        "fibres": (_fibres, (k, q, qd, force)),
+        "FE": (_fe, (k, q, qd)),
+        "contact": (_contact, (k, q, qd)),
+        "residual": (_residual, (k, u, h, gamma, lam, f_known)),
+        "Newton solve": (_solve, (nw, res, du)),
+        "Newton matrix": (_matrix, (k, integrate.Newton(*[a.copy() for a in nw]), u, h,
+                                    gamma, lam, f_known, model.typical)),
+    }
+    per_call = {}
+    for name, (fn, args) in calls.items():
+        r = reps if name != "Newton matrix" else max(1, reps // 200)
+        fn(*args, 1)
+        best = np.inf
+        for _ in range(5):
+            start = time.process_time()
+            fn(*args, r)
+            best = min(best, (time.process_time() - start) / r)
+        per_call[name] = best
+    nres = work["residuals_per_step"]
+    niter = work["iterations_per_step"]
+    solve = per_call["Newton solve"]
+    out = {name: 1e6 * per_call[name] * nres for name in PROFILE_PARTS[:5]}
+    # one application per iteration; a Broyden update (a second solve) on all but the first
+    out["Newton solve"] = 1e6 * solve * (niter + max(niter - 1.0, 0.0))
+    out["Newton matrix"] = 1e6 * per_call["Newton matrix"] * work["matrix_builds_per_step"]
+    return out
+
+
+@njit(cache=True)
+def _kinematics(kern, q, qd, reps):
+    acc = 0.0
+    for _ in range(reps):
+        x, _, _, _, _, _ = system.node_points(kern, q, qd)
+        pp, _, _, _, _, _ = system.fibre_points(kern, q, qd)
+        acc += x[0, 0] + pp[0, 0]
+    return acc
+
+
+@njit(cache=True)
+def _fibres(kern, q, qd, force, reps):
+    pp, pv, _, pj, pd, pn = system.fibre_points(kern, q, qd)
+    acc = 0.0
+    for _ in range(reps):
+        gen = np.zeros(kern.ndof)
+        length, rate = system.segment_sums(kern, pp, pv)
+        tension = muscles.fibre_tension(force, length, rate, kern.l_rest, kern.fv,
+                                        kern.k_p, kern.passive_width) + kern.b_visc * rate
+        system.apply_tensions(kern, pp, pj, pd, pn, tension, gen)
+        acc += gen[0]
+    return acc
+
+
+@njit(cache=True)
+def _fe(kern, q, qd, reps):
+    x, v, b, jac, dofs, nd = system.node_points(kern, q, qd)
+    accel = qd.copy()
+    acc = 0.0
+    for _ in range(reps):
+        fn, ma_nodes = system.tongue_forces(
+            kern, x.ravel(), v.ravel(), b.ravel(),
+            system.nodal_accelerations(kern, jac, dofs, nd, accel))
+        gen = np.zeros(kern.ndof)
+        ma = np.zeros(kern.ndof)
+        for i in range(kern.n_nodes):
+            system.add_jt(gen, jac[i], dofs[i], nd[i], fn[i, 0], fn[i, 1])
+            system.add_jt(ma, jac[i], dofs[i], nd[i], ma_nodes[2 * i], ma_nodes[2 * i + 1])
+        acc += gen[0] + ma[0]
+    return acc
+
+
+@njit(cache=True)
+def _contact(kern, q, qd, reps):
+    x, _, _, _, _, _ = system.node_points(kern, q, qd)
+    acc = 0.0
+    for _ in range(reps):
+        fc = np.zeros((kern.n_nodes, 2))
+        system.contact_nodal(kern, x, fc)
+        acc += fc[0, 0]
+    return acc
+
+
+@njit(cache=True)
+def _residual(kern, u, h, gamma, lam, f_known, reps):
+    acc = 0.0
+    for _ in range(reps):
+        acc += integrate.residual(kern, u, h, gamma, lam, lam, lam, True, f_known)[0]
+    return acc
+
+
+@njit(cache=True)
+def _solve(nw, res, du, reps):
+    acc = 0.0
+    for _ in range(reps):
+        acc += integrate.apply_inverse(nw, res, False)[0]
+    return acc
+
+
+@njit(cache=True)
+def _matrix(kern, nw, u, h, gamma, lam, f_known, typical, reps):
+    for _ in range(reps):
+        integrate.rebuild(kern, nw, u, h, gamma, lam, lam, lam, True, f_known, typical)
+    return nw.eta[0]

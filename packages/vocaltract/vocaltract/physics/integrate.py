@@ -35,19 +35,26 @@ Euler, merely starts from a poorer guess). ``F, F'`` (delay-free unknowns) are
 extrapolated linearly.
 
 Newton matrix: with the delay, the analytic ``M + gamma D + gamma^2 K``
-(:func:`system.newton_matrix`); delay-free, a finite-difference Jacobian. Its inverse is
-kept across steps and refined by Broyden rank-one updates; when the iteration stops
-contracting it is rebuilt at the predictor, and as a last resort a full Newton iteration
-rebuilds it at every iterate. Iteration stops by Hairer & Wanner's rule on the estimated
-remaining error.
+(:func:`system.newton_matrix`); delay-free, a finite-difference Jacobian. It is kept
+across steps, as a dense inverse for small meshes or, from
+``integrator.newton_envelope_min_dof`` unknowns on, as its envelope LDL^T factor
+(:mod:`vocaltract.physics.envelope`, cost ~ linear in the DOF for a fixed mesh aspect), and
+refined by Broyden rank-one updates (stored as vectors with the factor); when the iteration
+stops contracting it is rebuilt at the predictor, and as a last resort a full Newton
+iteration rebuilds it at every iterate. Iteration stops by Hairer & Wanner's rule on the
+estimated remaining error, ``theta / (1 - theta) |du| <= tol``, with the contraction rate
+``theta`` of the earlier steps on a step's first update (as RADAU5's FACCON, Hairer &
+Wanner 1996, IV.8): on smooth motion one residual evaluation per step then suffices.
 """
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
-from vocaltract.physics import muscles, system
+from vocaltract.physics import envelope, muscles, system
 
 #: Status codes of :func:`bdf_step`.
 OK, NOT_CONVERGED, NON_FINITE = 0, 1, 2
@@ -93,9 +100,33 @@ def residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known):
     return res
 
 
+#: The Newton matrix kept across steps (arrays, updated in place). Dense: its inverse
+#: ``jinv`` (size, size). Envelope (``jinv`` (0, 0)): the LDL^T factor of the matrix ``S``
+#: (:mod:`vocaltract.physics.envelope`: ``first``, ``ptr``, ``low``, ``diag``) and
+#: ``count[0]`` Broyden corrections of its inverse, ``H = S^-1 + sum_i a_i b_i^T`` (rows of
+#: ``upd_a``, ``upd_b``). ``eta[0]`` is the contraction factor ``theta / (1 - theta)`` of
+#: the stopping rule, carried from step to step.
+Newton = namedtuple("Newton", ["jinv", "first", "ptr", "low", "diag", "upd_a", "upd_b",
+                               "count", "eta"])
+
+
+def newton_state(size: int, envelope_pattern=None, max_updates: int = 0) -> Newton:
+    """A :data:`Newton` of ``size`` unknowns: dense, or on the envelope of
+    ``envelope_pattern`` (cliques of coupled unknowns, :func:`envelope.envelope`) with room
+    for ``max_updates`` Broyden corrections."""
+    if envelope_pattern is None:
+        return Newton(np.zeros((size, size)), np.zeros(0, np.int64), np.zeros(0, np.int64),
+                      np.zeros(0), np.zeros(0), np.zeros((0, size)), np.zeros((0, size)),
+                      np.zeros(1, np.int64), np.ones(1))
+    first, ptr = envelope.envelope(envelope_pattern, size)
+    return Newton(np.zeros((0, 0)), first, ptr, np.zeros(ptr[-1]), np.zeros(size),
+                  np.zeros((max_updates, size)), np.zeros((max_updates, size)),
+                  np.zeros(1, np.int64), np.ones(1))
+
+
 @njit(cache=True)
-def newton_matrix_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, scale):
-    """Inverse of the finite-difference Jacobian ``dR/du`` at ``u``.
+def fd_jacobian(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, scale):
+    """Finite-difference Jacobian ``dR/du`` (len(u), len(u)) at ``u``.
 
     ``scale`` (len(u),) holds typical magnitudes of ``u``: the difference step of component
     k is ``_FD_STEP * max(|u_k|, scale_k)``.
@@ -110,52 +141,81 @@ def newton_matrix_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_kn
         jac[:, k] = (residual(kern, up, h, gamma, lam, l_del, ld_del, use_delay, f_known)
                      - r0) / step
         up[k] = u[k]
-    if not np.all(np.isfinite(jac)):
-        return np.full((size, size), np.nan)     # the step then reports NON_FINITE
-    return np.linalg.inv(jac)
+    return jac
 
 
 @njit(cache=True)
-def newton_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, typical):
-    """Inverse Newton matrix at ``u``: analytic (:func:`system.newton_matrix`) when the
-    unknown is ``V`` alone, finite differences for the delay-free variant."""
+def rebuild(kern, nw, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, typical):
+    """Build the Newton matrix at ``u`` into ``nw`` (dropping its Broyden corrections):
+    analytic (:func:`system.newton_matrix`) when the unknown is ``V`` alone, finite
+    differences for the delay-free variant (always dense: it is not symmetric). A
+    non-finite or (envelope) indefinite matrix leaves NaN, which the step reports."""
+    nw.count[0] = 0
     if use_delay:
         n = kern.ndof
         s = system.newton_matrix(kern, h[:n] + gamma * u, u, f_known[:kern.n_fibres], gamma)
-        if not np.all(np.isfinite(s)):
-            return np.full(s.shape, np.nan)
-        return np.linalg.inv(s)
-    return newton_matrix_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known,
-                                 typical)
+    else:
+        s = fd_jacobian(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, typical)
+    dense = nw.jinv.shape[0] > 0
+    if not np.all(np.isfinite(s)):
+        if dense:
+            nw.jinv[:, :] = np.nan
+        else:
+            nw.diag[:] = np.nan
+    elif dense:
+        nw.jinv[:, :] = np.linalg.inv(s)
+    else:
+        envelope.factor(s, nw.first, nw.ptr, nw.low, nw.diag)
 
 
 @njit(cache=True)
-def broyden_update(jinv, du, dres):
-    """"Good" Broyden rank-one update of the inverse Newton matrix, in place.
+def apply_inverse(nw, r, transpose):
+    """``H r`` (or ``H^T r``) with the kept inverse Newton matrix ``H`` of ``nw``."""
+    if nw.jinv.shape[0] > 0:
+        return r @ nw.jinv if transpose else nw.jinv @ r
+    x = envelope.solve(nw.first, nw.ptr, nw.low, nw.diag, r)     # S is symmetric
+    for i in range(nw.count[0]):
+        if transpose:
+            x += nw.upd_b[i] * (nw.upd_a[i] @ r)
+        else:
+            x += nw.upd_a[i] * (nw.upd_b[i] @ r)
+    return x
 
-    After a step ``du`` that changed the residual by ``dres``, makes ``jinv dres = du``
-    (Sherman-Morrison form), so a kept matrix follows slow changes of the Jacobian. Row-wise
-    loops, no (size, size) temporaries.
+
+@njit(cache=True)
+def broyden_update(nw, du, z, res):
+    """"Good" Broyden rank-one update of the inverse Newton matrix ``H``, in place.
+
+    After a step ``du = -H res_prev`` that changed the residual to ``res``, with
+    ``z = H res``: makes ``H (res - res_prev) = du`` (Sherman-Morrison form,
+    ``H += (du - H dres) du^T H / (du^T H dres)``), so a kept matrix follows slow changes
+    of the Jacobian. Returns the updated ``H res``. Dense: row-wise loops, no (size, size)
+    temporaries; envelope: the correction is stored (none once ``upd_a`` is full).
     """
     size = du.size
-    jd = jinv @ dres
+    jd = z + du                                   # H dres, since H res_prev = -du
     denom = du @ jd
-    if abs(denom) <= 1e-300:
-        return
-    row = np.zeros(size)                          # du^T jinv
-    for i in range(size):
-        for k in range(size):
-            row[k] += du[i] * jinv[i, k]
-    for i in range(size):
-        a = (du[i] - jd[i]) / denom
-        for k in range(size):
-            jinv[i, k] += a * row[k]
+    dense = nw.jinv.shape[0] > 0
+    if abs(denom) <= 1e-300 or (not dense and nw.count[0] >= nw.upd_a.shape[0]):
+        return z
+    row = apply_inverse(nw, du, True)             # du^T H
+    a = (du - jd) / denom
+    if dense:
+        for i in range(size):
+            for k in range(size):
+                nw.jinv[i, k] += a[i] * row[k]
+    else:
+        nw.upd_a[nw.count[0]] = a
+        nw.upd_b[nw.count[0]] = row
+        nw.count[0] += 1
+    return z + a * (row @ res)
 
 
 @njit(cache=True)
-def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, jinv, tol, typical,
+def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, nw, tol, typical,
              max_iter, counters):
-    """One BDF step. Returns ``(y_{n+1}, status)``; ``jinv`` is updated in place.
+    """One BDF step. Returns ``(y_{n+1}, status)``; the Newton matrix ``nw``
+    (:data:`Newton`) is updated in place.
 
     ``tol`` and ``typical`` (len(u),) are absolute tolerances on the Newton update of the
     unknown ``u`` (``V``, or ``[V, F, F']`` delay-free) and its typical magnitudes;
@@ -182,47 +242,51 @@ def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, jinv, t
         f_new, fd_new = filter_step(h[2 * n:2 * n + m], h[2 * n + m:], gamma, drive, kern.tau)
         f_known[:m] = f_new
         f_known[m:] = fd_new
+    # Hairer & Wanner's contraction factor of the last step, relaxed towards 1 (RADAU5's
+    # FACCON = max(FACCON, eps)^0.8): it lets the first update of a step stop the iteration
+    eta = max(nw.eta[0], 2.2e-16) ** 0.8
     # Attempt 0 keeps the matrix of earlier steps (modified Newton); attempt 1 rebuilds it at
     # the predictor and restarts from there (a stale matrix can lead far astray); attempt 2
     # is a full Newton iteration, rebuilding the matrix at every iterate, for steps where the
     # solution is far from the predictor in a strongly nonlinear region.
     u = pred.copy()
-    res_prev = np.zeros(size)
     du = np.zeros(size)
     converged = False
     for attempt in range(3):
         last = 1e300
         for it in range(max_iter * (attempt + 1)):
             if attempt == 2 and it > 0:
-                jinv[:, :] = newton_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay,
-                                            f_known, typical)
+                rebuild(kern, nw, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, typical)
                 counters[1] += 1
             res = residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known)
             counters[0] += 1
             counters[2] += 1
+            z = apply_inverse(nw, res, False)
             if it > 0 and attempt < 2:
-                broyden_update(jinv, du, res - res_prev)
-            du = -(jinv @ res)
+                z = broyden_update(nw, du, z, res)
+            du = -z
             err = np.max(np.abs(du) / tol)
             if not np.isfinite(err) or (attempt < 2 and err > _MIN_CONTRACTION * last):
                 break
             u += du
             # Hairer & Wanner's stopping rule: with the observed contraction rate theta the
-            # remaining error is about theta / (1 - theta) times the last update.
-            theta = err / last                   # defined from the second iteration on
-            if err <= 1.0 or (it > 0 and theta < 1.0 and theta / (1.0 - theta) * err <= 1.0):
+            # remaining error is about theta / (1 - theta) times the last update (on the
+            # first iteration, with theta of the earlier steps)
+            if it > 0:
+                theta = err / last
+                eta = theta / (1.0 - theta) if theta < 1.0 else 1e300
+            if min(eta, 1.0) * err <= 1.0:
                 converged = True
                 break
             last = err
-            res_prev = res
         if converged:
             break
         counters[3] += 1
         if attempt == 0 or not np.all(np.isfinite(u)):
             u = pred.copy()
-        jinv[:, :] = newton_inverse(kern, u, h, gamma, lam, l_del, ld_del, use_delay,
-                                    f_known, typical)
+        rebuild(kern, nw, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, typical)
         counters[1] += 1
+    nw.eta[0] = eta
     y = np.empty_like(y_n)
     y[:n] = h[:n] + gamma * u[:n]
     y[n:n + size] = u
@@ -234,7 +298,7 @@ def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, jinv, t
 
 
 @njit(cache=True, nogil=True)  # the simulator node integrates in its own thread
-def run(kern, y_n, y_nm1, order, dt, lambdas, hist_l, hist_ld, step0, delay_steps, jinv, tol,
+def run(kern, y_n, y_nm1, order, dt, lambdas, hist_l, hist_ld, step0, delay_steps, nw, tol,
         typical, max_iter, counters, record_every, out):
     """Integrate ``len(lambdas)`` steps with lambda held on the grid; record every k-th.
 
@@ -254,7 +318,7 @@ def run(kern, y_n, y_nm1, order, dt, lambdas, hist_l, hist_ld, step0, delay_step
             l_del = hist_l[0]
             ld_del = hist_ld[0]
         y, status = bdf_step(kern, y_n, y_nm1, order, dt, lambdas[s], l_del, ld_del,
-                             use_delay, jinv, tol, typical, max_iter, counters)
+                             use_delay, nw, tol, typical, max_iter, counters)
         if status != OK:
             return y_n, y_nm1, order, s, status
         if use_delay:

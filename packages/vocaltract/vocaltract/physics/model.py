@@ -135,8 +135,14 @@ class Model:
         if self.delay_steps > 0:       # Newton's unknown is V alone (see integrate)
             self.tol = self.tol[:k.ndof]
             self.typical = self.typical[:k.ndof]
-        self._jinv = np.zeros((self.tol.size, self.tol.size))
-        self._jinv_valid = False
+        # the Newton matrix: dense inverse below integ["newton_envelope_min_dof"] unknowns,
+        # envelope LDL^T factor from there on (symmetric: with the reflex delay only)
+        self.envelope = (self.delay_steps > 0
+                         and self.tol.size >= int(integ["newton_envelope_min_dof"]))
+        self._newton = integrate.newton_state(
+            self.tol.size, system.newton_pattern(k) if self.envelope else None,
+            int(integ["newton_max_broyden_updates"]))
+        self._newton_valid = False
         self._counters = np.zeros(4, np.int64)
         self._q_rest = system.rest_configuration(k, geometry)
 
@@ -307,21 +313,21 @@ class Model:
         out = np.empty((steps // every, state.y.size))
         hist_l, hist_ld = state.hist_l.copy(), state.hist_ld.copy()
         try:
-            if not self._jinv_valid:
+            if not self._newton_valid:
                 self._rebuild_newton_matrix(state, lambdas[0])
             y, y_prev, order, done, status = integrate.run(
                 self.kernel, state.y, state.y_prev, state.order, self.dt, lambdas, hist_l,
-                hist_ld, state.step, self.delay_steps, self._jinv, self.tol, self.typical,
+                hist_ld, state.step, self.delay_steps, self._newton, self.tol, self.typical,
                 self.max_iter, self._counters, every, out)
         except np.linalg.LinAlgError as exc:      # singular Newton matrix
-            self._jinv_valid = False
+            self._newton_valid = False
             raise DivergenceError(f"singular Newton matrix after t = {state.t:.4f} s: "
                                   f"{exc}") from exc
         if status != integrate.OK:
             t_fail = state.t + (done + 1) * self.dt
             what = "non-finite state" if status == integrate.NON_FINITE else \
                 "Newton iteration did not converge"
-            self._jinv_valid = False
+            self._newton_valid = False
             raise DivergenceError(f"{what} at t = {t_fail:.4f} s (step {state.step + done + 1})")
         final = State(t=state.t + steps * self.dt, y=y, y_prev=y_prev, order=order,
                       step=state.step + steps, hist_l=hist_l, hist_ld=hist_ld)
@@ -331,16 +337,18 @@ class Model:
         """Make the next :meth:`advance` start from a Newton matrix built at its state
         instead of the one kept from earlier steps (the result then depends on the state
         alone, e.g. for finite differences of the step map)."""
-        self._jinv_valid = False
+        self._newton_valid = False
 
     def _rebuild_newton_matrix(self, state: State, lam: np.ndarray) -> None:
         k = self.kernel
         n = k.ndof
         gamma = self.dt if state.order == 1 else 2.0 * self.dt / 3.0
-        self._jinv[:, :] = integrate.newton_inverse(
-            k, state.y[n:n + self.tol.size], state.y, gamma, lam, state.hist_l[0],
-            state.hist_ld[0], self.delay_steps > 0, state.y[2 * n:], self.typical)
-        self._jinv_valid = True
+        integrate.rebuild(
+            k, self._newton, state.y[n:n + self.tol.size], state.y, gamma, lam,
+            state.hist_l[0], state.hist_ld[0], self.delay_steps > 0, state.y[2 * n:],
+            self.typical)
+        self._newton.eta[0] = 1.0          # the stopping rule starts without memory
+        self._newton_valid = True
         self._counters[1] += 1
 
     def step(self, state: State, lambdas: np.ndarray) -> State:

@@ -40,7 +40,8 @@ Kernel = namedtuple("Kernel", [
     # tongue nodes: attachment code, DOF of x (free nodes), offset r (attached nodes)
     "node_body", "node_dof", "node_r",
     # FE matrices, dense and in compressed sparse rows on their common pattern
-    "x0", "stiffness", "mass", "gravity_load", "beta", "fe_ptr", "fe_col", "fe_k", "fe_m",
+    "x0", "stiffness", "mass", "gravity_load", "fe_rest_load", "beta", "fe_ptr", "fe_col",
+    "fe_k", "fe_m",
     # jaw: rest condyle, occlusal frame, articular surface, COM offset, mass, I about COM
     "c0", "e_occ", "n_occ", "a1", "a2", "r_com", "m_jaw", "i_jaw_com",
     # hyoid and larynx
@@ -124,7 +125,8 @@ def build_kernel(geometry, params, fe) -> Kernel:
         ij=ij, ih=ih, il=il,
         node_body=node_body, node_dof=node_dof, node_r=node_r,
         x0=nodes.ravel().copy(), stiffness=fe.stiffness, mass=fe.mass,
-        gravity_load=fe.gravity_load, beta=float(params["tongue"]["rayleigh_beta_s"]),
+        gravity_load=fe.gravity_load, fe_rest_load=fe.gravity_load + fe.stiffness @ nodes.ravel(),
+        beta=float(params["tongue"]["rayleigh_beta_s"]),
         fe_ptr=fe_ptr, fe_col=fe_col, fe_k=fe_k, fe_m=fe_m,
         c0=c0, e_occ=np.array([np.cos(theta), np.sin(theta)]),
         n_occ=np.array([-np.sin(theta), np.cos(theta)]),
@@ -207,6 +209,26 @@ def rest_configuration(kern: Kernel, geometry) -> np.ndarray:
     q[kern.ih:kern.ih + 2] = kern.g0
     q[kern.il] = float(geometry.larynx[1])
     return q
+
+
+def newton_pattern(kern: Kernel) -> list[np.ndarray]:
+    """The structural couplings of :func:`newton_matrix`: sets of DOF (ndof,) that couple
+    pairwise. Tongue FE (the DOF of every pair of nodes sharing an element), each fibre
+    (the DOF its points move with: ``J_l^T J_l`` and the segments' geometric stiffness),
+    the bones' inertia; contact acts within a node's DOF."""
+    zero = np.zeros(kern.ndof)
+    _, _, _, _, ndofs, nnd = node_points(kern, zero, zero)
+    _, _, _, _, pdofs, pnd = fibre_points(kern, zero, zero)
+    node_dofs = [ndofs[i, :nnd[i]] for i in range(kern.n_nodes)]
+    rows = np.repeat(np.arange(2 * kern.n_nodes), np.diff(kern.fe_ptr))
+    pairs = np.unique(np.stack([rows // 2, kern.fe_col // 2], axis=1), axis=0)
+    cliques = [np.concatenate([node_dofs[a], node_dofs[b]]) for a, b in pairs]
+    for i in range(kern.n_fibres):
+        pts = range(kern.fib_ptr[i], kern.fib_ptr[i + 1])
+        cliques.append(np.concatenate([pdofs[k, :pnd[k]] for k in pts]))
+    cliques += [np.arange(kern.ij, kern.ij + 2), np.arange(kern.ih, kern.ih + 3),
+                np.array([kern.il])]
+    return cliques
 
 
 # --------------------------------------------------------------------------- kinematics
@@ -307,6 +329,56 @@ def jaw_point(kern, q, offset):
 
 
 @njit(cache=True)
+def nodal_accelerations(kern, jac, dofs, nd, accel):
+    """``J accel`` (2N,): the node accelerations of a generalised acceleration (ndof,)."""
+    xa = np.empty(2 * kern.n_nodes)
+    for i in range(kern.n_nodes):
+        ax = 0.0
+        ay = 0.0
+        for k in range(nd[i]):
+            ax += jac[i, 0, k] * accel[dofs[i, k]]
+            ay += jac[i, 1, k] * accel[dofs[i, k]]
+        xa[2 * i] = ax
+        xa[2 * i + 1] = ay
+    return xa
+
+
+@njit(cache=True)
+def tongue_forces(kern, xf, vf, bf, xa):
+    """Tongue nodal forces and inertia from node positions, velocities, ``Jdot Qdot`` and
+    accelerations ``xa`` (2N,) each: ``f_g - K_t (x - x0 + beta v) - M_t (Jdot Qdot)``
+    (N, 2), i.e. weight, elasticity and Rayleigh damping (Appendix, V_t) and the
+    velocity-dependent term (nonzero on attached nodes only), and ``M_t xa`` (2N,); one
+    pass over the sparse rows of K_t and M_t, ``f_g + K_t x0`` precomputed."""
+    fn = np.empty((kern.n_nodes, 2))
+    ma_nodes = np.empty(2 * kern.n_nodes)
+    beta = kern.beta
+    for r in range(2 * kern.n_nodes):
+        f = kern.fe_rest_load[r]
+        acc = 0.0
+        for e in range(kern.fe_ptr[r], kern.fe_ptr[r + 1]):
+            col = kern.fe_col[e]
+            mass = kern.fe_m[e]
+            f -= kern.fe_k[e] * (xf[col] + beta * vf[col]) + mass * bf[col]
+            acc += mass * xa[col]
+        fn[r >> 1, r & 1] = f
+        ma_nodes[r] = acc
+    return fn, ma_nodes
+
+
+@njit(cache=True)
+def contact_nodal(kern, x, fc):
+    """Palate contact forces (N) of the nodes that can touch (``contact_nodes``) into
+    ``fc`` (N, 2), from the node positions ``x`` (N, 2)."""
+    for i in kern.contact_nodes:
+        fx, fy, _, _, _, _ = contact.node_contact(
+            x[i, 0], x[i, 1], kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
+            kern.contact_width, kern.contact_cutoff)
+        fc[i, 0] = fx
+        fc[i, 1] = fy
+
+
+@njit(cache=True)
 def dynamics(kern, q, qd, force_state, accel, with_muscles, with_contact):
     """Everything of eq. (A7) at ``(Q, Qdot)`` in one pass.
 
@@ -319,40 +391,11 @@ def dynamics(kern, q, qd, force_state, accel, with_muscles, with_contact):
     """
     x, v, b, jac, dofs, nd = node_points(kern, q, qd)
     n_nodes = kern.n_nodes
-    # J accel, nodal (2N,)
-    xa = np.empty(2 * n_nodes)
-    for i in range(n_nodes):
-        ax = 0.0
-        ay = 0.0
-        for k in range(nd[i]):
-            ax += jac[i, 0, k] * accel[dofs[i, k]]
-            ay += jac[i, 1, k] * accel[dofs[i, k]]
-        xa[2 * i] = ax
-        xa[2 * i + 1] = ay
-    # tongue nodal forces: weight - elasticity and Rayleigh damping (Appendix, V_t) - the
-    # velocity-dependent term M_t (Jdot Qdot) (nonzero on attached nodes only), and the
-    # inertia product M_t (J accel); one pass over the sparse rows of K_t and M_t
-    xf, vf, bf = x.ravel(), v.ravel(), b.ravel()
-    fn = np.empty((n_nodes, 2))
-    ma_nodes = np.empty(2 * n_nodes)
-    for r in range(2 * n_nodes):
-        f = kern.gravity_load[r]
-        acc = 0.0
-        for e in range(kern.fe_ptr[r], kern.fe_ptr[r + 1]):
-            col = kern.fe_col[e]
-            f -= (kern.fe_k[e] * (xf[col] - kern.x0[col] + kern.beta * vf[col])
-                  + kern.fe_m[e] * bf[col])
-            acc += kern.fe_m[e] * xa[col]
-        fn[r // 2, r % 2] = f
-        ma_nodes[r] = acc
+    fn, ma_nodes = tongue_forces(kern, x.ravel(), v.ravel(), b.ravel(),
+                                 nodal_accelerations(kern, jac, dofs, nd, accel))
     fc = np.zeros((n_nodes, 2))
     if with_contact:
-        for i in kern.contact_nodes:
-            fx, fy, _, _, _, _ = contact.node_contact(
-                x[i, 0], x[i, 1], kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
-                kern.contact_width, kern.contact_cutoff)
-            fc[i, 0] = fx
-            fc[i, 1] = fy
+        contact_nodal(kern, x, fc)
     gen = np.zeros(kern.ndof)
     ma = np.zeros(kern.ndof)
     for i in range(n_nodes):
