@@ -116,9 +116,13 @@ integrator:
   newton_tol_force_n: 1.0e-6
   newton_max_iterations: 8
   # Newton matrix kept as a dense inverse below this many unknowns, as the envelope LDL^T
-  # factor of the matrix from there on (vocaltract.physics.envelope); measured with
-  # `vocaltract bench sim --json` (see its "threshold" table): MEASURED_BELOW
-  newton_envelope_min_dof: 200
+  # factor of the matrix from there on (vocaltract.physics.envelope). Measured with
+  # `vocaltract bench sim --json` (CPU us per step, dense / envelope, two runs on 2026-12-20,
+  # 2-core machine under load): 6x8 (90 DOF) 83 / 98 and 53 / 64; 12x16 (370) 283 / 334 and
+  # 221 / 200 (a tie within the noise); 24x32 (1502) 10381 / 1245 and 8364 / 1202. Dense
+  # wins at 90, ties at 370, loses by 7-8x at 1502: the threshold sits between 370 and 1502
+  # (geometric mean ~ 750)
+  newton_envelope_min_dof: 750
   # Broyden corrections kept with an envelope factor (each costs 4 ndof per solve); once
   # full, the factor is used as it is until the iteration stops contracting and rebuilds it
   newton_max_broyden_updates: 30
