@@ -257,3 +257,32 @@ def test_envelope_and_dense_newton_matrices_give_the_same_motion():
         assert m.envelope == (threshold == 0)
         runs.append(m.simulate(bench.cyclic_input(m), 0.3, record_every=10).nodes)
     assert np.abs(runs[0] - runs[1]).max() < 1e-7
+
+
+def test_observables_are_the_parts_of_the_dynamics(model):
+    """system.observables (the simulator's one call per published state) against the
+    generalised-force path (contact forces of ``dynamics``), the kinematics and eq. (1)."""
+    k, n = model.kernel, model.ndof
+    rng = np.random.default_rng(4)
+    for q in poses(model, count=3, seed=5):
+        q[:k.ij] += 15e-3 * (np.arange(k.ij) % 2)      # nodes pushed up into the palate
+        qd = rng.normal(scale=0.05, size=n)
+        force_state = rng.uniform(0.0, 2.0, size=k.n_fibres)
+        lam = model.rest_lengths() - rng.uniform(0.0, 4e-3, size=k.n_fibres)
+        l_del = model.rest_lengths() * rng.uniform(0.9, 1.1, size=k.n_fibres)
+        ld_del = rng.normal(scale=0.01, size=k.n_fibres)
+        offset = np.asarray(model.geometry.jaw_mn, float) - k.c0
+        x, v, fc, mn, length, rate, act, tension = system.observables(
+            k, q, qd, force_state, l_del, ld_del, lam, True, offset)
+        _, fc_dynamics = system.passive_forces(k, q, qd, True)
+        assert np.abs(fc_dynamics).max() > 0.0
+        np.testing.assert_array_equal(fc, fc_dynamics)
+        x_ref, v_ref, _ = system.node_states(k, q, qd)
+        np.testing.assert_array_equal(x, x_ref)
+        np.testing.assert_array_equal(v, v_ref)
+        np.testing.assert_array_equal(mn, model.landmarks_q(q)["MN"])
+        np.testing.assert_array_equal((length, rate), system.fibre_kinematics(k, q, qd))
+        # eq. (1): A = [l(t - d) - lambda + mu ldot(t - d)]^+
+        np.testing.assert_allclose(act, np.maximum(l_del - lam + k.mu * ld_del, 0.0),
+                                   rtol=0, atol=1e-15)
+        assert np.all(tension >= 0.0)

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize
 
-from vocaltract.physics import fem, integrate, muscles, system
+from vocaltract.physics import fem, integrate, system
 from vocaltract.errors import ConfigError, DivergenceError
 from vocaltract.physics.geometry import DEFAULT_MODEL_PATH, load_geometry
 from vocaltract.paths import read_yaml
@@ -461,22 +461,31 @@ class Model:
 
     def contact_forces(self, state: State) -> np.ndarray:
         """Palate contact force on each node (N, 2), N."""
-        n = self.ndof
-        _, fc = system.passive_forces(self.kernel, state.y[:n], state.y[n:2 * n], True)
+        x = self.node_positions(state)
+        fc = np.zeros_like(x)
+        system.contact_nodal(self.kernel, x, fc)
         return fc
+
+    def observables(self, state: State, lambdas: np.ndarray) -> dict[str, np.ndarray]:
+        """Everything a state shows, in one compiled call (:func:`system.observables`):
+        ``nodes``, ``node_velocities`` (N, 2) m, m/s; ``contact_forces`` (N, 2) N; ``MN``
+        (2,) m; and per fibre ``lambda``, ``length``, ``rate``, ``activation`` (m, m/s)
+        and ``force`` (N), the activation from the lengths and rates one reflex delay ago
+        (the model's history)."""
+        k, n = self.kernel, self.ndof
+        force_state = state.y[2 * n:2 * n + k.n_fibres]
+        slot = (state.step - self.delay_steps) % (self.delay_steps + 1)
+        lambdas = np.asarray(lambdas, float)
+        x, v, fc, mn, length, rate, act, tension = system.observables(
+            k, state.y[:n], state.y[n:2 * n], force_state, state.hist_l[slot],
+            state.hist_ld[slot], lambdas, self.delay_steps > 0,
+            np.asarray(self.geometry.jaw_mn, float) - k.c0)
+        return {"nodes": x, "node_velocities": v, "contact_forces": fc, "MN": mn,
+                "lambda": lambdas.copy(), "length": length, "rate": rate, "activation": act,
+                "force": tension}
 
     def muscle_state(self, state: State, lambdas: np.ndarray) -> dict[str, np.ndarray]:
         """Per-fibre lambda, length, lengthening rate, activation (m) and force (N)."""
-        k, n = self.kernel, self.ndof
-        q, qd = state.y[:n], state.y[n:2 * n]
-        force_state = state.y[2 * n:2 * n + k.n_fibres]
-        length, rate = system.fibre_kinematics(k, q, qd)
-        slot = (state.step - self.delay_steps) % (self.delay_steps + 1)
-        l_del = state.hist_l[slot] if self.delay_steps else length
-        ld_del = state.hist_ld[slot] if self.delay_steps else rate
-        lambdas = np.asarray(lambdas, float)
-        act = muscles.activation(l_del, ld_del, lambdas, k.mu)
-        tension = muscles.fibre_tension(force_state, length, rate, k.l_rest, k.fv, k.k_p,
-                                        k.passive_width)
-        return {"lambda": lambdas.copy(), "length": length, "rate": rate, "activation": act,
-                "force": tension}
+        out = self.observables(state, lambdas)
+        return {name: out[name] for name in ("lambda", "length", "rate", "activation",
+                                             "force")}

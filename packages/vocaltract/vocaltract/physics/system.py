@@ -379,6 +379,28 @@ def contact_nodal(kern, x, fc):
 
 
 @njit(cache=True)
+def observables(kern, q, qd, force_state, l_del, ld_del, lam, use_delay, offset):
+    """What a state shows, in one compiled call (one dispatch instead of one per part):
+    node positions and velocities (N, 2) m, m/s; the palate contact force on each node
+    (N, 2) N; the jaw point ``offset`` (2,) m from the condyle (:func:`jaw_point`); per
+    fibre (n_fibres,) the length l (m), lengthening rate (m/s), the activation A of eq. (1)
+    (m) from the delayed ``l_del``, ``ld_del`` (``use_delay``; else from the current l,
+    ldot) and the tension (N) from the filtered active force ``force_state``
+    (:func:`vocaltract.physics.muscles.fibre_tension`)."""
+    x, v, _ = node_states(kern, q, qd)
+    fc = np.zeros_like(x)
+    contact_nodal(kern, x, fc)
+    length, rate = fibre_kinematics(kern, q, qd)
+    if use_delay:
+        act = muscles.activation(l_del, ld_del, lam, kern.mu)
+    else:
+        act = muscles.activation(length, rate, lam, kern.mu)
+    tension = muscles.fibre_tension(force_state, length, rate, kern.l_rest, kern.fv,
+                                    kern.k_p, kern.passive_width)
+    return x, v, fc, jaw_point(kern, q, offset), length, rate, act, tension
+
+
+@njit(cache=True)
 def dynamics(kern, q, qd, force_state, accel, with_muscles, with_contact):
     """Everything of eq. (A7) at ``(Q, Qdot)`` in one pass.
 

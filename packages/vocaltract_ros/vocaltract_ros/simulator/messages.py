@@ -177,7 +177,6 @@ class StateMessages:
         geometry = model.geometry
         self._landmark_nodes = [(name.lower(), node)
                                 for name, node in geometry.landmark_nodes.items()]
-        self._mn_offset = np.asarray(geometry.jaw_mn, float) - model.kernel.c0
         n_nodes, n_fibres = geometry.rows * geometry.cols, len(model.fibre_names)
         bones = list(model.bones(state))
         points = [f'{name}.{axis}' for name in ('mn', *[n for n, _ in self._landmark_nodes])
@@ -197,19 +196,13 @@ class StateMessages:
     def values(self, state, lam):
         """The numbers of the state messages: (ArticulatorState scalars in template order,
         MeshState arrays (MESH_ARRAYS order), MuscleState arrays (MUSCLE_ARRAYS order))."""
-        model = self._model
-        kernel = model.kernel
-        n = model.ndof
-        q, qd = state.y[:n], state.y[n:2 * n]
-        x, v, _ = system.node_states(kernel, q, qd)
-        mn = system.jaw_point(kernel, q, self._mn_offset)
-        scalars = list(model.bones(state).values()) + [float(mn[0]), float(mn[1])]
+        out = self._model.observables(state, lam)
+        x, v, mn = out['nodes'], out['node_velocities'], out['MN']
+        scalars = list(self._model.bones(state).values()) + [float(mn[0]), float(mn[1])]
         for _, node in self._landmark_nodes:
             scalars += [float(x[node, 0]), float(x[node, 1])]
-        mesh = (x[:, 0], x[:, 1], v[:, 0], v[:, 1],
-                np.hypot(*model.contact_forces(state).T))
-        ms = model.muscle_state(state, lam)
-        muscles = (ms['lambda'], ms['length'], ms['rate'], ms['activation'], ms['force'])
+        mesh = (x[:, 0], x[:, 1], v[:, 0], v[:, 1], np.hypot(*out['contact_forces'].T))
+        muscles = (out['lambda'], out['length'], out['rate'], out['activation'], out['force'])
         return scalars, mesh, muscles
 
     def serialise(self, state, lam, sim_ns):
@@ -283,10 +276,10 @@ class MarkerBuilder:
         """The serialised MarkerArray (bytes) of ``state`` at ``sim_ns``."""
         model = self._model
         bones = model.bones(state)
-        centres = (model.landmarks(state)['MN'], (bones['hyoid_x'], bones['hyoid_y']),
+        out = model.observables(state, lam)
+        centres = (out['MN'], (bones['hyoid_x'], bones['hyoid_y']),
                    (model.geometry.larynx[0], bones['larynx_height']))
-        level = np.clip(model.muscle_state(state, lam)['force'] / self._fmax, 0.0, 1.0)
-        level = level[self._segment_fibre]
+        level = np.clip(out['force'] / self._fmax, 0.0, 1.0)[self._segment_fibre]
         n = model.ndof
         points = system.fibre_points(model.kernel, state.y[:n], state.y[n:2 * n])[0]
 
@@ -298,7 +291,7 @@ class MarkerBuilder:
         sec, nanosec = divmod(sim_ns, 1_000_000_000)
         return self._template.fill(
             sec, nanosec, [float(c) for centre in centres for c in centre[:2]],
-            [xyz(model.node_positions(state)[self._edges]), xyz(points[self._segments]),
+            [xyz(out['nodes'][self._edges]), xyz(points[self._segments]),
              colours])
 
 
