@@ -86,8 +86,8 @@ class Serialised:
                     for name, value in zip(names, row):
                         setattr(element, name, value)
             else:
-                dtype, values = '<f8', [[next(doubles)] for _ in range(length)]
-                setattr(obj, leaf, array.array('d', [v for v, in values]))
+                dtype, values = '<f8', [next(doubles) for _ in range(length)]
+                setattr(obj, leaf, array.array('d', values))
             layouts.append((path, dtype, np.array(values, dtype)))
         for i, path in enumerate(stamps):
             obj, leaf = _field(msg, path)
@@ -113,7 +113,7 @@ class Serialised:
             at = find(values.tobytes()[:values.itemsize], path)
             if raw[at:at + values.nbytes] != values.tobytes():
                 raise MessageLayoutError(f'{self.msg_type.__name__}.{path}: not contiguous')
-            self._arrays.append((at, dtype, values.shape))
+            self._arrays.append((at, dtype, values.size, values.shape))
         self._template = bytes(raw)
 
     def fill(self, sec, nanosec, scalars=(), arrays=()):
@@ -124,9 +124,8 @@ class Serialised:
             struct.pack_into('<I', buf, at_nanosec, nanosec)
         for at, value in zip(self._scalars, scalars):
             struct.pack_into('<d', buf, at, value)
-        for (at, dtype, shape), values in zip(self._arrays, arrays):
-            np.frombuffer(buf, dtype, int(np.prod(shape)), at).reshape(shape)[...] = \
-                np.reshape(values, shape)
+        for (at, dtype, count, shape), values in zip(self._arrays, arrays):
+            np.frombuffer(buf, dtype, count, at).reshape(shape)[...] = values
         return bytes(buf)
 
 
