@@ -28,5 +28,11 @@ simulator:
     # Raw `lambda` overrides `commands` until no Lambda message has been accepted for this
     # long [s of wall time]; then the last commands are in force again. 0.0 = never.
     lambda_timeout_s: 0.5
+    # Python thread switch interval of the process [s] (sys.setswitchinterval, read-only;
+    # 0 = leave the interpreter's 5 ms). The integration releases the GIL, so the publisher
+    # thread works meanwhile; a thread that wants the GIL back waits up to this long for the
+    # one holding it. At 5 ms the simulation thread, back from a chunk, could wait a whole
+    # publish period for the publisher thread (bench_pipeline measures the interval's effect).
+    switch_interval_s: 0.0002
     # Wait for ~/resume before publishing the first state (read-only; bringup sets it).
     start_paused: false

@@ -6,6 +6,7 @@ integrates (free run, injected divergence) use ``_InstantModel``: the real model
 ``advance`` that costs nothing. Pacing is tested with the real model.
 """
 
+import sys
 import time
 
 import numpy as np
@@ -54,7 +55,10 @@ def _ns(msg_stamp):
 
 
 def _simulator(make_node, namespace, model, **parameters):
-    parameters.setdefault('real_time_factor', 0.0)
+    """A simulator at real time unless told otherwise: free-running, the real model publishes
+    faster than an in-process subscriber of this busy executor takes the messages, and its
+    reader (keep-last) drops some of them."""
+    parameters.setdefault('real_time_factor', 1.0)
     overrides = [Parameter(name, value=value) for name, value in parameters.items()]
     return make_node(Simulator, model=model, namespace=namespace,
                      parameter_overrides=overrides)
@@ -161,6 +165,15 @@ def test_free_run_is_faster_than_wall_time(make_node, namespace, model):
     sim = _simulator(make_node, namespace, _InstantModel(model), real_time_factor=0.0)
     rate = _node_rate(sim, 0.5)
     assert rate > 2.0, rate
+
+
+def test_switch_interval_is_the_parameter(make_node, namespace, model):
+    before = sys.getswitchinterval()
+    try:
+        _simulator(make_node, namespace, model, switch_interval_s=0.0013)
+        assert sys.getswitchinterval() == pytest.approx(0.0013)
+    finally:
+        sys.setswitchinterval(before)
 
 
 def test_lambda_message_sets_muscle_lambda(make_node, namespace, model):

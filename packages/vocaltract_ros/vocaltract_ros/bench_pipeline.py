@@ -26,9 +26,11 @@ the simulator's parameters come from ``config/simulator.yaml`` unless changed be
       both transports.
 
 (b) Free run (real_time_factor 0, no recorder) for ``--free-run-s`` of wall time each:
-    publishing at 200 Hz and at every step (1000 Hz). Reported: achieved real-time factor,
-    and as a same-run baseline the core alone (``Model.advance`` in chunks of the same
-    length, nothing published) with the ratio node / core.
+    publishing at 200 Hz and at every step (1000 Hz), then at 200 Hz again with Python's
+    default thread switch interval (5 ms) instead of the simulator's ``switch_interval_s``.
+    Reported: achieved real-time factor, and as a same-run baseline the core alone
+    (``Model.advance`` in chunks of the same length, nothing published) with the ratio
+    node / core.
 
 Run::
 
@@ -84,6 +86,9 @@ LAMBDA_RATIOS = (0.97, 0.985)
 MATCH_ATOL_M = 1e-12
 #: Publish rates of the free runs [Hz].
 FREE_RUN_RATES_HZ = (200.0, 1000.0)
+#: The interpreter's default thread switch interval [s]: a last free run at 200 Hz with it
+#: shows what the simulator's switch_interval_s does.
+PYTHON_SWITCH_INTERVAL_S = 0.005
 #: Publish rate of the paced runs [Hz].
 PACED_RATE_HZ = 200.0
 #: Longest wait for the processes of the separate run to come up [s] (a cold numba cache
@@ -437,10 +442,13 @@ def core_rtf(model, steps_per_chunk, wall_s):
     return steps * model.dt / (time.perf_counter() - start)
 
 
-def free_run(args, context, model, rate_hz):
-    """Part (b) at one publish rate; returns its figures."""
+def free_run(args, context, model, rate_hz, switch_interval_s=None):
+    """Part (b) at one publish rate (and the simulator's thread switch interval [s], None =
+    config/simulator.yaml's); returns its figures."""
     extra = [Parameter('real_time_factor', value=0.0),
              Parameter('publish_rate_hz', value=rate_hz)]
+    if switch_interval_s is not None:
+        extra.append(Parameter('switch_interval_s', value=switch_interval_s))
     opts = bringup.options(no_commander=True, no_fitter=True, no_recorder=True,
                            basis_file=args.basis_file)
     composed = bringup.Bringup(opts, context=context, model=model,
@@ -456,6 +464,7 @@ def free_run(args, context, model, rate_hz):
     stats = summary['simulator']
     return {
         'publish_rate_hz': rate_hz,
+        'switch_interval_s': sys.getswitchinterval(),
         'real_time_factor': summary['real_time_factor_achieved'],
         'core_real_time_factor': baseline,
         'ratio_node_to_core': summary['real_time_factor_achieved'] / baseline,
@@ -510,7 +519,8 @@ def _report_paced(a):
 def _report_free(result, lines):
     for b in result['free_run']:
         lines.append(
-            f'bench_pipeline (b): free run publishing at {b["publish_rate_hz"]:g} Hz: RTF '
+            f'bench_pipeline (b): free run publishing at {b["publish_rate_hz"]:g} Hz, thread '
+            f'switch interval {b["switch_interval_s"] * 1e3:g} ms: RTF '
             f'{b["real_time_factor"]:.2f}; core alone {b["core_real_time_factor"]:.2f}; '
             f'node / core = {b["ratio_node_to_core"]:.2f} (step {b["step_compute_mean_us"]:.0f} '
             f'us, publish {b["publish_mean_us"]:.0f} us)')
@@ -553,6 +563,8 @@ def main(args=None):
                  paced_run(options, None, model, recorder_in_process=True),
                  separate_run(options, None, model)]
         free = [free_run(options, None, model, rate) for rate in FREE_RUN_RATES_HZ]
+        free.append(free_run(options, None, model, FREE_RUN_RATES_HZ[0],
+                             switch_interval_s=PYTHON_SWITCH_INTERVAL_S))
     except (RuntimeError, VocalTractError) as err:
         report_failure(err)
         return 2

@@ -31,8 +31,8 @@ re-recorded alone)::
 The run uses a ROS domain of its own (``--domain-id``; default ``ROS_DOMAIN_ID`` if set, else
 a random one): in a shared domain the recorder also records other simulators on the machine
 (seen: bags with two interleaved state streams). After each trial the simulation stops and
-the recorder is given up to ``RECORD_DRAIN_TIMEOUT_S`` to write every state message that was
-published before the bag is finished; the count is checked (exit status 1 if short).
+the recorder writes every state message that was published before the bag is finished
+(bringup's finish: the recorder drains); the count is checked (exit status 1 if short).
 
 ``origin_sim_s`` is the simulation time of the trajectory's t = 0: the stamp of the first
 recorded ``commands`` message (the commander's first tick) plus ``start_delay_s``. Analyse
@@ -61,8 +61,6 @@ from vocaltract_ros.topics import ARTICULATOR_STATE
 
 #: Format tag of trials.yaml.
 TRIALS_FORMAT = 'vocaltract-sec2d-trials/1'
-#: Longest wait for the recorder to write the last state messages of a trial [s, wall].
-RECORD_DRAIN_TIMEOUT_S = 60.0
 
 
 def _parse_args(argv):
@@ -129,20 +127,14 @@ def play_trial(trial, ros_cfg, duration_s, out, basis_file, model, stop):
             Parameter('start_delay_s', value=settle)])
         bringup.start()
         why = bringup.run(stop)
-        # Stop the simulation, then give the recorder the time to write every state message
-        # (under load its executor lags the simulator by seconds; finishing the bag at once
-        # would cut its tail).
-        sim = bringup.simulator
-        sim.stop()
-        period_ns = round(1e9 / sim.get_parameter('publish_rate_hz').value)
-        expected = sim.simulation_time_ns // period_ns + 1
-        topic = bringup.recorder.resolve_topic_name(ARTICULATOR_STATE)
-        deadline = time.monotonic() + RECORD_DRAIN_TIMEOUT_S
-        while bringup.recorder.message_counts().get(topic, 0) < expected \
-                and time.monotonic() < deadline and not stop.is_set():
-            time.sleep(0.05)
+        # finish() stops the simulation and lets the recorder write every state message
+        # before it finishes the bag (under load it lags the simulator by seconds)
         summary = bringup.finish()
         summary['stopped_by'] = why
+        sim = bringup.simulator
+        period_ns = round(1e9 / sim.get_parameter('publish_rate_hz').value)
+        expected = sim.simulation_time_ns // period_ns + 1
+        topic = sim.resolve_topic_name(ARTICULATOR_STATE)
         summary['state_messages'] = {'expected': int(expected), 'recorded': int(
             summary['recorded'].get(topic, 0))}
         return summary

@@ -33,6 +33,13 @@ class MessageLayoutError(VocalTractError):
     """A message's serialised layout is not the one the templates need."""
 
 
+#: Marker values of the stamps in a template (the i-th stamp's bytes XOR i): no zero byte,
+#: since the serialiser leaves its padding bytes uninitialised and small integers are full
+#: of zeros, a marker such as 0x2B2B0000 was sometimes found twice.
+_STAMP_SEC = 0x5A5A5A5A
+_STAMP_NANOSEC = 0x2B2B2B2B
+
+
 class Serialised:
     """A message serialised once (CDR), whose stamps and float fields are then written
     straight into a copy of those bytes: publishing bytes skips rclpy's conversion of the
@@ -89,10 +96,12 @@ class Serialised:
                 dtype, values = '<f8', [next(doubles) for _ in range(length)]
                 setattr(obj, leaf, array.array('d', values))
             layouts.append((path, dtype, np.array(values, dtype)))
-        for i, path in enumerate(stamps):
+        stamp_markers = [(_STAMP_SEC ^ (i * 0x01010101), _STAMP_NANOSEC ^ (i * 0x01010101))
+                         for i in range(len(stamps))]
+        for path, (sec, nanosec) in zip(stamps, stamp_markers):
             obj, leaf = _field(msg, path)
             time_msg = getattr(obj, leaf)
-            time_msg.sec, time_msg.nanosec = 0x5A5A0000 + i, 0x2B2B0000 + i
+            time_msg.sec, time_msg.nanosec = sec, nanosec
         raw = serialize_message(msg)
         if raw[:2] != b'\x00\x01':
             raise MessageLayoutError(f'{self.msg_type.__name__}: not little-endian CDR')
@@ -104,9 +113,9 @@ class Serialised:
                                          f'its serialised form')
             return at
 
-        self._stamps = [(find(struct.pack('<i', 0x5A5A0000 + i), path + '.sec'),
-                         find(struct.pack('<I', 0x2B2B0000 + i), path + '.nanosec'))
-                        for i, path in enumerate(stamps)]
+        self._stamps = [(find(struct.pack('<i', sec), path + '.sec'),
+                         find(struct.pack('<I', nanosec), path + '.nanosec'))
+                        for path, (sec, nanosec) in zip(stamps, stamp_markers)]
         self._scalars = [find(struct.pack('<d', v), p) for v, p in zip(scalar_values, scalars)]
         self._arrays = []
         for path, dtype, values in layouts:

@@ -2,6 +2,7 @@
 simulation loop (:mod:`.loop`), its inputs (:mod:`.inputs`) and its messages
 (:mod:`.messages`); the package docstring describes its behaviour."""
 
+import sys
 import threading
 import time
 
@@ -46,6 +47,10 @@ DEFAULT_MARKER_RATE_HZ = 10.0
 DEFAULT_LAMBDA_OFFSET_M = -0.002
 MAX_LAMBDA_OFFSET_M = 0.05
 MAX_REAL_TIME_FACTOR = 100.0
+#: Default and largest thread switch interval [s] (Python's default is 5 ms: a thread back
+#: from the integration, which releases the GIL, waited up to that long for it).
+DEFAULT_SWITCH_INTERVAL_S = 0.0002
+MAX_SWITCH_INTERVAL_S = 0.1
 #: Relative tolerance of "a whole number of steps / publish periods".
 WHOLE_TOLERANCE = 1e-9
 #: Diagnostics period [s, wall] and a log line every LOG_EVERY of them.
@@ -55,8 +60,10 @@ LOG_EVERY = 5
 WARMUP_STEPS = 2
 #: Throttle of the rejection warnings [s].
 WARN_THROTTLE_S = 2.0
-#: Publisher history depth [messages].
-QOS_DEPTH = 100
+#: Publisher history depth [messages]: a reliable writer keeps this many samples for a
+#: subscriber that lags (a free run publishes thousands per second; at 100 an in-process
+#: subscriber of a busy executor lost samples).
+QOS_DEPTH = 1000
 
 
 class SimulatorError(VocalTractError):
@@ -227,6 +234,11 @@ class Simulator(Node):
         self.declare_parameter('command_wait_s', 0.0, descriptor(
             'command_timing stamp: longest wait for the commands of a chunk [s, wall]; '
             '0 = never wait', low=0.0, high=MAX_COMMAND_WAIT_S))
+        self.declare_parameter('switch_interval_s', DEFAULT_SWITCH_INTERVAL_S, descriptor(
+            'Python thread switch interval of the process (sys.setswitchinterval) [s]: the '
+            'longest the simulation thread waits for the GIL that the publisher or another '
+            'node\'s thread holds; 0 = leave the interpreter\'s', low=0.0,
+            high=MAX_SWITCH_INTERVAL_S))
 
     def _check_parameters(self):
         """Cross-checks of the read-only parameters; raises SimulatorError."""
@@ -254,6 +266,9 @@ class Simulator(Node):
             raise SimulatorError(f'command_timing must be one of {", ".join(COMMAND_TIMINGS)}'
                                  f', got {timing!r}')
         self._stamped = timing == 'stamp'
+        interval = self.get_parameter('switch_interval_s').value
+        if interval > 0.0:
+            sys.setswitchinterval(interval)
         start = self.get_parameter('start_configuration').value
         if start not in START_CONFIGURATIONS:
             raise SimulatorError(f'start_configuration must be one of '
