@@ -12,7 +12,7 @@ import numpy as np
 from vocaltract.cluster import run_tasks
 from vocaltract.errors import VocalTractError
 from vocaltract.inversion.fit_corpus import (COSTS, DEFAULT_FITS, FitsTable, _now, _refuse,
-                                             _result_from_row, _warm_row, _warm_start_frame,
+                                             _result_from_row, config_hash, _warm_row, _warm_start_frame,
                                              add_report_arguments, emit_report, git_commit,
                                              worker_state)
 
@@ -103,7 +103,8 @@ def audit_failures(cost: str = "cocontraction", fits: str | Path | None = None,
             {"median": float(np.median(d)), "min": float(d.min()), "max": float(d.max())},
             "worst_node": ranked(worst), "at_f_max": ranked(at_max),
             "short_segments": ranked(short),
-            "date": _now(), "git_commit": git_commit(), "per_frame": frames}
+            "date": _now(), "git_commit": git_commit(), "config_sha256": config_hash(),
+            "fits_config_sha256": table.provenance.get("config_sha256"), "per_frame": frames}
 
 
 def plot_audit(report: dict, fits: str | Path | None, path: str | Path) -> Path:

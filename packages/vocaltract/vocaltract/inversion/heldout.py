@@ -150,7 +150,7 @@ def run_heldout(n: int = DEFAULT_N, seed: int = DEFAULT_SEED, cost: str = "cocon
 
     from vocaltract.cluster import run_tasks, worker_count
     from vocaltract.inversion.fit import COSTS
-    from vocaltract.inversion.fit_corpus import _now, git_commit
+    from vocaltract.inversion.fit_corpus import _now, config_hash, git_commit
 
     if cost not in COSTS:
         raise ConfigError(f"unknown cost {cost!r}; expected one of {COSTS}")
@@ -173,7 +173,7 @@ def run_heldout(n: int = DEFAULT_N, seed: int = DEFAULT_SEED, cost: str = "cocon
                                for key in ("contour_rms_m", "max_contour_dist_m")},
             "wall_time_s": time.monotonic() - t0,
             "jobs": scheduler or worker_count(jobs, len(tasks)), "date": _now(),
-            "git_commit": commit, "per_frame": rows}
+            "git_commit": commit, "config_sha256": config_hash(), "per_frame": rows}
 
 
 def plot_heldout(report: dict, path: str | Path) -> Path:
