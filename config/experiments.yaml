@@ -40,6 +40,7 @@ additivity:
   initial_range_sd: 2.0
   step_sd: 2.0
   seed: 19980301
+  cocontraction: 0.0           # of the initial configurations and the steps (fraction)
   # SD of the direction of the associated node's displacement, deg (Sec. II C).
   published_direction_sd_deg: {jaw_protrusion: 3.0, jaw_rotation: 0.8, tongue_dorsum: 6.5,
                                tongue_tip: 1.9, tongue_body: 3.8}
@@ -112,7 +113,7 @@ dynamics:
     real_time_factor: 1.0
     margin_s: 0.5
   # Fig. 9's lags against the fibre viscosity muscle.viscosity_time_s of config/model.yaml
-  # (`vocaltract experiments dynamics --damping-sweep`, docs/figures/lags_vs_damping.png):
+  # (`vocaltract experiments dynamics --damping-sweep`, docs/results/lags_vs_damping.png):
   # the trials above of these commands at each value [s]: 0 (the paper's muscle; every
   # posture self-excites, so its lags are those of the fundamental under a limit cycle),
   # 20-30 ms (around the smallest value at which the trials' postures are stable), the
@@ -146,3 +147,45 @@ costs:
   nodes: [TT, TB, TD]
   published_lambda_angle_deg: {min: 14.0, max: 42.0, mean: 29.5}
   published_motion_angle_mean_deg: 18.0
+
+# Ablations (vocaltract.analysis.experiments.ablations): each variant removes or changes one
+# element and re-runs the experiments it names; a claim that fails as configured and holds
+# in a variant is caused by that element. Claims: each additivity SD (Fig. 7) within
+# additivity_factor x the paper's (the target of issue 17), and the Sec. II D checks.
+# model: overrides of config/model.yaml (merged at every depth); config: overrides of this
+# file; basis: force = the force-cost basis (the same corpus, the other fit criterion).
+ablations:
+  additivity_factor: 2.0
+  variants:
+    - {name: baseline, what: the model and protocol as configured,
+       experiments: [additivity, dynamics]}
+    - {name: no palate contact, what: "contact.stiffness_n_per_m 0 (the tongue passes
+         through the palate and pharynx walls)", model: {contact: {stiffness_n_per_m: 0.0}},
+       experiments: [additivity, dynamics]}
+    - {name: no passive tension, what: "muscle.passive_tension_scale 0 (a factor on Table I's K_p of
+         MH, OP, RE; physics.system.build_kernel): passive tension off", model: {muscle: {passive_tension_scale: 0.0}},
+       experiments: [additivity, dynamics]}
+    - {name: no gravity, what: gravity_m_per_s2 0, model: {gravity_m_per_s2: 0.0},
+       experiments: [additivity, dynamics]}
+    - {name: fewer slack fibres, what: "25 % cocontraction in every posture of Fig. 7
+         (more fibres above threshold, fewer switching between slack and active)",
+       config: {additivity: {cocontraction: 0.25}}, experiments: [additivity]}
+    - {name: small step, what: "Fig. 7 step 0.5 SD instead of 2 SD (local linearity)",
+       config: {additivity: {step_sd: 0.5}}, experiments: [additivity]}
+    - {name: narrow range, what: "Fig. 7 initial configurations within +-1 SD instead of
+         +-2 SD", config: {additivity: {initial_range_sd: 1.0}}, experiments: [additivity]}
+    - {name: force-cost basis, what: "the command basis of the force cost (corpus fitted
+         with the other criterion)", basis: force, experiments: [additivity, dynamics]}
+    - {name: no force-velocity, what: "muscle.force_velocity factor 1 at every velocity
+         (f1 1, f2..f5 0)", model: {muscle: {force_velocity: {
+         fast: {f1: 1.0, f2: 0.0, f3: 0.0, f4: 0.0, f5: 0.0},
+         slow: {f1: 1.0, f2: 0.0, f3: 0.0, f4: 0.0, f5: 0.0}}}}, experiments: [dynamics]}
+    - {name: no fibre viscosity, what: "muscle.viscosity_time_s 0 (the paper's muscle; every
+         posture self-excites, lags are those of a limit cycle's fundamental)",
+       model: {muscle: {viscosity_time_s: 0.0}}, experiments: [dynamics]}
+    - {name: cocontraction 50 %, what: "Sec. II D at 0 and 50 % cocontraction instead of 0
+         and 25 %", config: {dynamics: {cocontractions: [0.0, 0.5]}}, experiments: [dynamics]}
+  # names of the variants the reduced variant (--quick) runs
+  only: null
+  quick:
+    only: [baseline, no palate contact]

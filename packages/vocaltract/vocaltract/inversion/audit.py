@@ -12,9 +12,9 @@ import numpy as np
 from vocaltract.cluster import run_tasks
 from vocaltract.errors import VocalTractError
 from vocaltract.inversion.fit_corpus import (COSTS, DEFAULT_FITS, FitsTable, _now, _refuse,
-                                             _result_from_row, config_hash, _warm_row, _warm_start_frame,
-                                             add_report_arguments, emit_report, git_commit,
-                                             worker_state)
+                                             _result_from_row, _warm_row, _warm_start_frame,
+                                             add_report_arguments, config_hash, emit_report,
+                                             git_commit, worker_state)
 
 
 def _successful_neighbour(a: dict, i: int, step: int) -> int | None:

@@ -74,6 +74,8 @@ def _corpus_table() -> str:
 
 
 COSTS = ("cocontraction", "force")
+#: The committed results of `vocaltract experiments` (relative to the checkout).
+RESULTS_DIR = "docs/results"
 
 
 def _dist(d, scale=1e3, fmt=".2f", keys=("median", "p95", "max")) -> str:
@@ -203,6 +205,26 @@ def _basis_table() -> str:
     return "\n".join(out)
 
 
+def _results_table() -> str:
+    """The paper's numbers beside ours (docs/results/results.json, written by `vocaltract
+    experiments all`): the summary table of docs/results/report.md."""
+    import json
+
+    from vocaltract.analysis.experiments import report
+
+    root = _root()
+    doc = json.loads((root / RESULTS_DIR / "results.json").read_text())
+    prov = {p.get("git_commit") for e in doc["experiments"].values()
+            if (p := e.get("provenance"))}
+    commands = {e["provenance"]["command"] for e in doc["experiments"].values()
+                if e.get("provenance")}
+    return "\n".join(report.summary_table(doc) + [
+        "", f"From `{RESULTS_DIR}/results.json`, made by "
+            + ", ".join(f"`{c}`" for c in sorted(commands)) + " at "
+            + ", ".join(str(c)[:10] for c in sorted(prov, key=str))
+            + f"; the full report with every figure is `{RESULTS_DIR}/report.md`."])
+
+
 #: Generated sections by name: each function returns the section's Markdown.
 SECTIONS: dict[str, Callable[[], str]] = {
     "geometry": _geometry_table,
@@ -210,6 +232,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "fits": _fits_table,
     "heldout": _heldout_table,
     "basis": _basis_table,
+    "results": _results_table,
 }
 
 

@@ -139,7 +139,10 @@ def build_kernel(geometry, params, fe) -> Kernel:
         node_pts=np.arange(n_nodes, dtype=np.int64),
         node_pt_body=np.full(n_nodes, TONGUE, np.int64),
         rho=np.asarray(geometry.fibre_rho, float), f_max=np.asarray(geometry.fibre_f_max, float),
-        k_p=np.asarray(geometry.fibre_k_p, float),
+        # passive_tension_scale: a factor on Table I's K_p that only an ablation sets (0:
+        # passive tension off; not in config/model.yaml, where the paper's K_p stands)
+        k_p=float(mp.get("passive_tension_scale", 1.0))
+        * np.asarray(geometry.fibre_k_p, float),
         passive_width=float(mp["passive_rounding_m"]),
         l_rest=np.asarray(geometry.fibre_rest_length, float), fv=fv,
         c=float(mp["c_per_m"]), mu=float(mp["mu_s"]), tau=float(mp["force_filter_tau_s"]),

@@ -1,11 +1,14 @@
 """The paper's analyses, reproduced: ``vocaltract experiments {commands,fibres,additivity,
-dynamics,costs,all} --out DIR [--quick] [--bag BAG]``.
+dynamics,costs,ablations,all} [--out DIR] [--quick] [--bag BAG]``.
 
 One module per experiment of Sanguineti, Laboissiere & Ostry (1998), Sec. II:
 :mod:`.commands` (Fig. 5), :mod:`.fibres` (Fig. 6), :mod:`.additivity` (Fig. 7),
-:mod:`.dynamics` (Figs. 8-10), :mod:`.costs` (Sec. II A, second cost function); each has
+:mod:`.dynamics` (Figs. 8-10), :mod:`.costs` (Sec. II A, second cost function), and
+:mod:`.ablations` (which element breaks a claim of Figs. 7-10); each has
 ``run(ctx) -> {"figures", "results", "comparisons"}`` (:mod:`.common`). :mod:`.report` writes
-``DIR/results.json`` and ``DIR/report.md``. Parameters: ``config/experiments.yaml``.
+``DIR/results.json`` and ``DIR/report.md``, each experiment's entry with the commit, date and
+command that made it. ``DIR`` defaults to ``docs/results/`` of the checkout (the committed
+results; ``runs/experiments_quick`` with ``--quick``). Parameters: ``config/experiments.yaml``.
 
 Inputs: the command basis ``data/commands/command_basis_cocontraction.yaml`` (every
 experiment), the fitted corpus ``data/fits/corpus_cocontraction.npz`` (fibres) and the basis
@@ -21,7 +24,18 @@ import sys
 import time
 from pathlib import Path
 
-EXPERIMENTS = ("commands", "fibres", "additivity", "dynamics", "costs")
+EXPERIMENTS = ("commands", "fibres", "additivity", "dynamics", "costs", "ablations")
+
+
+def default_out(quick: bool) -> Path:
+    """``docs/results`` of the checkout (``runs/experiments`` outside one), or
+    ``runs/experiments_quick`` for the reduced variant, which must not replace the
+    committed results."""
+    from vocaltract.paths import checkout_root
+    root = checkout_root()
+    if quick:
+        return Path("runs/experiments_quick")
+    return root / "docs" / "results" if root is not None else Path("runs/experiments")
 
 
 class MissingInput(Exception):
@@ -79,6 +93,9 @@ def _inputs(name, args, ctx, cfg):
             derived, _ = derive_commands("force", out=ctx.out / "command_basis_force.yaml",
                                          verbose=ctx.progress)
             ctx.extra["basis_force"] = derived.basis
+    elif name == "ablations":
+        path = args.basis_force or inputs.get("basis_force")
+        ctx.extra["bases"] = {"force": _basis(path, "force")}
     elif name == "dynamics":
         if args.damping_sweep and args.bag:
             raise SystemExit("--damping-sweep runs in core only; drop --bag")
@@ -90,16 +107,20 @@ def _inputs(name, args, ctx, cfg):
 def cmd_experiments(args) -> int:
     from vocaltract.errors import DivergenceError
     from vocaltract.physics.model import Model
-    from vocaltract.analysis.experiments import (additivity, commands, costs, dynamics,
-                                                          fibres, report)
+    from vocaltract.analysis.experiments import (ablations, additivity, commands, costs,
+                                                 dynamics, fibres, report)
+    from vocaltract.inversion.fit_corpus import _now, git_commit
     from vocaltract.analysis.experiments.common import Context, load_config
 
     modules = {"commands": commands, "fibres": fibres, "additivity": additivity,
-               "dynamics": dynamics, "costs": costs}
+               "dynamics": dynamics, "costs": costs, "ablations": ablations}
     which = EXPERIMENTS if args.which == "all" else (args.which,)
     cfg = load_config(args.config, quick=args.quick)
-    out = Path(args.out)
-    (out).mkdir(parents=True, exist_ok=True)
+    out = Path(args.out) if args.out else default_out(args.quick)
+    out.mkdir(parents=True, exist_ok=True)
+    command = " ".join(["vocaltract", "experiments"] + sys.argv[2:]) \
+        if len(sys.argv) > 1 else "vocaltract experiments"
+    commit = git_commit()           # of the code that runs, before any edits
     start = time.monotonic()
     model = Model.from_config()
     basis_path = args.basis or cfg["inputs"].get("basis_cocontraction")
@@ -129,15 +150,17 @@ def cmd_experiments(args) -> int:
             print(f"experiments: {name} failed: {exc}", file=sys.stderr)
             status = 1
             continue
-        entry.update(status="done", run_time_s=time.monotonic() - t0, quick=args.quick)
+        entry.update(status="done", run_time_s=time.monotonic() - t0, quick=args.quick,
+                     provenance={"git_commit": commit, "date": _now(), "command": command})
         entries[name] = entry
         print(f"experiments: {name} done in {entry['run_time_s']:.0f} s", file=sys.stderr)
+    if args.damping_sweep and "dynamics" in entries:   # its own entry: Figs. 8-10 stay
+        entries["damping_sweep"] = entries.pop("dynamics")
     total = time.monotonic() - start
     meta = {"quick": bool(args.quick), "total_run_time_s": total,
             "basis": str(basis_path or "data/commands/command_basis_cocontraction.yaml"),
             "basis_provenance": basis.provenance if basis is not None else None,
-            "command": " ".join(["vocaltract", "experiments"] + sys.argv[2:])
-            if len(sys.argv) > 1 else "vocaltract experiments"}
+            "command": command, "git_commit": commit}
     results_path, report_path = report.write(out, entries, meta)
     summary = {"out": str(out), "results": str(results_path), "report": str(report_path),
                "run_time_s": total, "quick": bool(args.quick),
@@ -173,7 +196,8 @@ def register(sub) -> None:
     p = sub.add_parser("experiments", help="the paper's analyses (Figs. 5-10, Sec. II A "
                                            "costs) with a report")
     p.add_argument("which", choices=EXPERIMENTS + ("all",))
-    p.add_argument("--out", default="runs/experiments", help="output folder")
+    p.add_argument("--out", help="output folder (default docs/results of the checkout, "
+                                 "runs/experiments_quick with --quick)")
     p.add_argument("--quick", action="store_true", help="reduced variant (tests)")
     p.add_argument("--bag", help="dynamics: also analyse this bag set of "
                                  "run_dynamics_experiment (folder with trials.yaml)")
@@ -182,7 +206,8 @@ def register(sub) -> None:
                         "viscosity (dynamics.damping_sweep of config/experiments.yaml; "
                         "lags_vs_damping.png)")
     p.add_argument("--basis", help="command basis file (default: the cocontraction cost's)")
-    p.add_argument("--basis-force", help="costs: command basis of the force cost")
+    p.add_argument("--basis-force", help="costs, ablations: command basis of the force "
+                                         "cost")
     p.add_argument("--corpus", help="fibres: fitted corpus .npz (default "
                                     "data/fits/corpus_cocontraction.npz)")
     p.add_argument("--config", help="experiment parameters (default config/experiments.yaml)")

@@ -3,11 +3,11 @@
 "When a given command was applied at different initial vocal tract configurations, similar
 changes in configuration were produced." Initial configurations: ``n_initial`` command
 vectors ``a0`` with the six commands drawn independently and uniformly in
-``[-initial_range_sd, +initial_range_sd]`` (numpy ``default_rng(seed)``), no cocontraction
-(the paper does not say how its "wide range of initial vocal tract configurations" was
-chosen). For each ``a0`` and command ``c`` the static equilibria of ``a0`` and of
-``a0 + step_sd e_c`` are solved (the second warm-started from the first) and the
-displacements ``d = x(a0 + step e_c) - x(a0)`` (m) of MN, TT, TB, TD recorded.
+``[-initial_range_sd, +initial_range_sd]`` (numpy ``default_rng(seed)``), cocontraction
+``cocontraction`` (0: none; the paper does not say how its "wide range of initial vocal
+tract configurations" was chosen). For each ``a0`` and command ``c`` the static equilibria
+of ``a0`` and of ``a0 + step_sd e_c`` are solved (the second warm-started from the first)
+and the displacements ``d = x(a0 + step e_c) - x(a0)`` (m) of MN, TT, TB, TD recorded.
 
 Direction spread: the direction of the associated node's displacement ``theta_i =
 atan2(d_y, d_x)`` (MN for the jaw commands, TD dorsum, TT tip, TB body; larynx excluded as in
@@ -41,12 +41,14 @@ def direction_sd_deg(displacements: np.ndarray) -> tuple[float, float]:
     return float(np.degrees(mean)), float(np.degrees(np.sqrt(np.mean(dev ** 2))))
 
 
-def initial_commands(n: int, range_sd: float, seed: int) -> np.ndarray:
-    """``n`` initial amplitude vectors (n, 7): six commands uniform in +-range, no
-    cocontraction."""
+def initial_commands(n: int, range_sd: float, seed: int,
+                     cocontraction: float = 0.0) -> np.ndarray:
+    """``n`` initial amplitude vectors (n, 7): six commands uniform in +-range, the
+    cocontraction level ``cocontraction`` (fraction, 0 = none)."""
     rng = np.random.default_rng(seed)
     a = np.zeros((n, len(ALL_COMMANDS)))
     a[:, :len(COMMANDS)] = rng.uniform(-range_sd, range_sd, size=(n, len(COMMANDS)))
+    a[:, -1] = cocontraction
     return a
 
 
@@ -113,10 +115,11 @@ def run(ctx: Context) -> dict:
     """Fig. 7 and the direction SDs (module docstring)."""
     cfg = ctx.config["additivity"]
     model, basis = ctx.model, ctx.basis
+    kappa = float(cfg["cocontraction"])
     starts = initial_commands(int(cfg["n_initial"]), float(cfg["initial_range_sd"]),
-                              int(cfg["seed"]))
+                              int(cfg["seed"]), kappa)
     from vocaltract.analysis.experiments.common import amplitudes, static_posture
-    neutral_q = q_of(model, static_posture(model, basis, amplitudes()))
+    neutral_q = q_of(model, static_posture(model, basis, amplitudes(cocontraction=kappa)))
 
     def solve(a, q0):
         state = static_posture(model, basis, a, q0=neutral_q if q0 is None else q0)
@@ -150,9 +153,9 @@ def run(ctx: Context) -> dict:
     return {"figures": [str(fig)],
             "results": {"n_initial": int(cfg["n_initial"]), "step_sd": float(cfg["step_sd"]),
                         "initial_range_sd": float(cfg["initial_range_sd"]),
-                        "seed": int(cfg["seed"]),
+                        "seed": int(cfg["seed"]), "cocontraction": kappa,
                         "sampling": "six commands i.i.d. uniform in +-initial_range_sd, "
-                                    "cocontraction 0; static equilibria",
+                                    "cocontraction fixed; static equilibria",
                         "initial_commands_sd": starts[:, :len(COMMANDS)],
                         "per_command": per_command},
             "comparisons": rows}

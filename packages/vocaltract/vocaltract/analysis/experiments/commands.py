@@ -25,7 +25,7 @@ import numpy as np
 
 from vocaltract.control.commands import COMMANDS
 from vocaltract.errors import DivergenceError
-from vocaltract.analysis.experiments.common import (LANDMARKS, Context, amplitudes,
+from vocaltract.analysis.experiments.common import (LANDMARKS, Context, amplitudes, comparison,
                                                     posture_by_continuation, q_of, save_figure,
                                                     static_posture, tracing)
 
@@ -130,6 +130,21 @@ def plot(posture_set: dict, amp: float, path, palate: np.ndarray) -> None:
     save_figure(fig, path, f"Fig. 5: each command at -{amp:g}, 0, +{amp:g} SD (static equilibrium)")
 
 
+def variance_rows(basis) -> list[dict]:
+    """Sec. II A's variance split of the corpus lambdas (the basis file's
+    ``variance_fraction``: jaw and larynx by regression, the tongue's three PCs, together)
+    against the paper's 15.8 / 40.5 / 57 % (:data:`vocaltract.inversion.factors.PAPER_VARIANCE`),
+    in %; none for a basis without them (not derived from a corpus)."""
+    from vocaltract.inversion.factors import PAPER_VARIANCE
+    labels = {"jaw_larynx": "jaw and larynx commands (regression)",
+              "tongue": "tongue commands (3 principal components)",
+              "together": "the six commands together"}
+    return [comparison(f"variance of the corpus lambdas explained by {labels[key]}",
+                       100 * PAPER_VARIANCE[key], 100 * float(basis.variance_fraction[key]),
+                       "%", f"{basis.provenance.get('n_frames', '?')} fitted frames")
+            for key in labels if key in basis.variance_fraction]
+
+
 def run(ctx: Context) -> dict:
     """Fig. 5: tracings, displacements, and the opposition check (module docstring)."""
     amp = float(ctx.config["commands"]["amplitude_sd"])
@@ -147,6 +162,7 @@ def run(ctx: Context) -> dict:
              "affects hyoid vertical position, little effect on jaw and tongue",
              "ours": f"{1e3 * lar_hyoid_dy:.2f} mm vs {1e3 * lar_tongue:.2f} mm",
              "difference": None, "unit": "", "note": "qualitative (Fig. 5 has no numbers)"}]
+    rows += variance_rows(ctx.basis)
     for command in COMMANDS:
         if "missing" in summary[command]:
             rows.append({"quantity": f"{command}: static equilibrium at -{amp:g} / +{amp:g} "

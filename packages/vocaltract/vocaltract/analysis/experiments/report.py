@@ -19,6 +19,19 @@ TITLES = {
     "additivity": "Fig. 7 — additivity of commands (Sec. II C)",
     "dynamics": "Figs. 8–10 — dynamics under cyclic commands (Sec. II D)",
     "costs": "Sec. II A — commands derived with the second cost function",
+    "damping_sweep": "Fig. 9's lags against the fibre viscosity (not in the paper)",
+    "ablations": "Ablations — which element breaks a claim that fails",
+}
+
+#: What each experiment's numbers are computed from, hence where a difference from the
+#: paper's can come from.
+SOURCES = {
+    "commands": "corpus: the variance split is a statistic of the fitted corpus lambdas "
+                "(data/commands/)",
+    "fibres": "corpus: a statistic of the fitted corpus lambdas",
+    "costs": "corpus: the two bases are the same corpus fitted with two criteria",
+    "additivity": "model: static equilibria of the forward model on the corpus's basis",
+    "dynamics": "model: simulations of the forward model on the corpus's basis",
 }
 
 #: Why our numbers may differ from the paper's, per experiment (known causes only).
@@ -47,7 +60,26 @@ NOTES = {
                 "paper does not say how it handled either.",
     "costs": "The force cost is implemented as the mean squared muscle force normalised by "
              "the cross-sectional area (Sec. II A); the paper gives no further detail.",
+    "damping_sweep": "The fibre viscosity muscle.viscosity_time_s (config/model.yaml) is "
+                     "the one damping term the paper does not have: it keeps the delayed "
+                     "reflex loop passive. Each row is the lag it adds, against the smallest "
+                     "value at which every trial posture is stable; filled markers in the "
+                     "figure are stable values, hollow ones self-excite.",
+    "ablations": "Each variant changes one element (config/experiments.yaml, ablations) and "
+                 "re-runs Fig. 7 and/or Figs. 8-10 with everything else as configured; a "
+                 "claim that fails as configured and holds in a variant is caused by the "
+                 "element that variant removes. The corpus itself cannot be switched off: "
+                 "the force-cost basis (the same corpus fitted with the other criterion) is "
+                 "the one corpus-side variant. Elements that no configuration switches (the "
+                 "hyoid's freedom, the Maeda stand-in corpus itself) are not tested here.",
 }
+
+#: Why the corpus-side numbers differ (the stand-in corpus; data/corpus/README.md).
+CORPUS_CAUSE = ("The corpus is a Maeda-model stand-in: its tongue shapes come from Maeda's "
+                "linear model (3 tongue parameters and the jaw, larynx and protrusion), it "
+                "has no hyoid (the fit bounds it) and no x-ray frames of speaker PB, so the "
+                "fitted lambdas vary along fewer, more regular directions than the paper's "
+                "519 x-ray frames.")
 
 
 def _fmt(v) -> str:
@@ -99,13 +131,169 @@ def write(out: Path, entries: dict, meta: dict) -> tuple[Path, Path]:
     return results, report
 
 
+def _claim_key(name: str, row: dict, factor: float) -> str | None:
+    """The ablations' name (:func:`.ablations.claims`) of a comparison row, if it has one."""
+    if name == "additivity":
+        return (f"Fig. 7 {row['quantity'].split(':')[0]}: direction SD within {factor:g} x "
+                "the paper's")
+    if name == "dynamics":
+        return row["quantity"]
+    return None
+
+
+def _verdict(name: str, row: dict, factor: float) -> str:
+    """``holds`` / ``fails`` (a check, or an additivity SD within ``factor`` x), ``equal`` /
+    ``differs`` (a count), else the relative difference."""
+    paper, ours = row.get("paper"), row.get("ours")
+    if paper == "holds":
+        return {"holds": "holds", "fails": "**fails**"}.get(ours, str(ours))
+    if not isinstance(paper, (int, float)) or not isinstance(ours, (int, float)):
+        return "—"
+    if name == "additivity":
+        ok = paper / factor <= ours <= factor * paper
+        return (f"within {factor:g} x" if ok else f"**{ours / paper:.1f} x**")
+    if isinstance(paper, int) and isinstance(ours, int):
+        return "equal" if paper == ours else "**differs**"
+    return f"{100 * (ours - paper) / paper:+.0f} %" if paper else "—"
+
+
+def _cause(name: str, row: dict, factor: float, attribution: dict | None) -> str:
+    """Where the difference of a row comes from: the corpus, or the model and, for a claim
+    that fails, what the ablations measured."""
+    source = SOURCES.get(name, "")
+    key = _claim_key(name, row, factor)
+    if attribution is None or key is None or key not in attribution:
+        return source.split(":")[0]
+    fixed = attribution[key]
+    return ("model; holds without: " + ", ".join(fixed)) if fixed else \
+        "model or basis; holds in no ablation"
+
+
+def _attribution(doc: dict) -> tuple[dict | None, float]:
+    """The ablations' attribution (None when they have not run) and their factor."""
+    abl = doc["experiments"].get("ablations", {})
+    res = abl.get("results", {})
+    return (res.get("attribution") if abl.get("status") == "done" else None,
+            float(res.get("additivity_factor", 2.0)))
+
+
+def summary_table(doc: dict) -> list[str]:
+    """Every number and finding the paper publishes beside ours: experiment, quantity,
+    paper, ours, difference, verdict and where the difference comes from (Markdown rows)."""
+    exps = doc["experiments"]
+    attribution, factor = _attribution(doc)
+    lines = ["| experiment | quantity | paper | ours | ours − paper | verdict | from |",
+             "|---|---|---|---|---|---|---|"]
+    for name in ("commands", "fibres", "additivity", "costs", "dynamics"):
+        entry = exps.get(name)
+        if entry is None or entry.get("status") != "done":
+            continue
+        for r in entry.get("comparisons", []):
+            published = isinstance(r.get("paper"), (int, float)) or r.get("paper") == "holds"
+            if not published or "bag" in r["quantity"]:
+                continue
+            lines.append("| " + " | ".join([
+                TITLES[name].split(" — ")[0], _fmt(r["quantity"]), _fmt(r["paper"]),
+                _fmt(r["ours"]), _fmt(r["difference"]), _verdict(name, r, factor),
+                _cause(name, r, factor, attribution)]) + " |")
+    return lines
+
+
+def _summary(doc: dict) -> list[str]:
+    """The summary section: :func:`summary_table` and where the differences come from."""
+    attribution, _ = _attribution(doc)
+    lines = ["## Summary: the paper's numbers and findings beside ours", ""]
+    lines += summary_table(doc)
+    lines += ["", "*from*: corpus = a statistic of the fitted stand-in corpus (its "
+              "difference is the corpus's); model = computed by the forward model on the "
+              "basis, with the ablations' finding for a claim that fails (next section).",
+              "", "### Where the differences come from", "", "- Corpus. " + CORPUS_CAUSE +
+              " The variance split, the components of Fig. 6 and the cost-function angles "
+              "are statistics of that corpus's fitted lambdas."]
+    if attribution is not None:
+        for claim, fixed in attribution.items():
+            lines.append(f"- {claim}: fails as configured; "
+                         + (f"holds without {', '.join(fixed)} (measured, Ablations)."
+                            if fixed else "holds in no variant of the Ablations: no "
+                            "switchable element of the model explains it."))
+        if not attribution:
+            lines.append("- Every claim of Figs. 7-10 holds as configured.")
+    return lines + [""]
+
+
+def _ablation_table(entry: dict) -> list[str]:
+    """Claims (rows) against the variants (columns): ours and holds / fails."""
+    variants = entry["results"]["variants"]
+    claims = list(dict.fromkeys(c for v in variants for c in v["claims"]))
+    lines = ["| variant | what it changes | experiments |", "|---|---|---|"]
+    lines += [f"| {v['name']} | {_fmt(v['what'])} | {', '.join(v['run'])} |"
+              for v in variants]
+    lines += ["", "| claim | paper | " + " | ".join(v["name"] for v in variants) + " |",
+              "|---|---|" + "---|" * len(variants)]
+    for claim in claims:
+        cells = []
+        paper = "holds"
+        for v in variants:
+            c = v["claims"].get(claim)
+            if c is None:
+                cells.append("")
+                continue
+            paper = c["paper"]
+            mark = {True: "holds", False: "**fails**", None: "not evaluated"}[c["holds"]]
+            cells.append(mark if c["ours"] is None else f"{_fmt(c['ours'])} ({mark})")
+        lines.append(f"| {claim} | {_fmt(paper)} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _fit_figures(out: Path) -> list[str]:
+    """The fit audit and held-out figures in ``out`` with the provenance of their files."""
+    import json as _json
+
+    from vocaltract.paths import DATA_DIR
+    lines = []
+    for kind, title in (("heldout", "held-out frames"), ("audit", "fit audit")):
+        for cost in ("cocontraction", "force"):
+            fig = out / f"fit_{kind}_{cost}.png"
+            src = DATA_DIR / "fits" / f"{kind}_{cost}.json"
+            if not (fig.exists() and src.exists()):
+                continue
+            r = _json.loads(src.read_text())
+            cmd = (f"vocaltract fit-heldout --n {r['n']} --seed {r['seed']} --cost {cost} "
+                   f"--jobs 2 --out data/fits/heldout_{cost}.json --plot {fig.name}"
+                   if kind == "heldout" else
+                   f"vocaltract fit-audit --cost {cost} --jobs 2 --out "
+                   f"data/fits/audit_{cost}.json --plot {fig.name}")
+            lines += [f"![{title}, {cost} cost]({fig.name})", "",
+                      f"{title.capitalize()}, {cost} cost: `{cmd}` (the figure written into "
+                      f"this folder) at {r.get('git_commit')}, {r.get('date')}.", ""]
+    return (["## The fits: held-out frames and fit audit", ""] + lines) if lines else []
+
+
+def _provenance_table(doc: dict) -> list[str]:
+    lines = ["| experiment | commit | date | command | run time |", "|---|---|---|---|---|"]
+    for name in TITLES:
+        e = doc["experiments"].get(name)
+        if e is None:
+            continue
+        p = e.get("provenance", {})
+        t = f"{e['run_time_s']:.0f} s" if "run_time_s" in e else e.get("status", "")
+        lines.append(f"| {name} | {p.get('git_commit', '?')} | {p.get('date', '?')} | "
+                     f"`{p.get('command', '?')}` | {t} |")
+    return lines + [""]
+
+
 def markdown(doc: dict, out: Path) -> str:
+    """The report of ``results.json`` (``doc``): every number comes from it (and, for the
+    fit figures, from data/fits/)."""
     meta = doc.get("meta", {})
+    quick = " --quick (reduced variant: NOT the full analysis)" if meta.get("quick") else ""
     lines = ["# Sanguineti, Laboissière & Ostry (1998), Sec. II: the paper's numbers and ours",
-             "", f"Written {meta.get('written', '?')} by `vocaltract experiments`"
-             f"{' --quick (reduced variant: NOT the full analysis)' if meta.get('quick') else ''}"
-             f". Basis: `{meta.get('basis', '?')}`"
-             f"{_provenance(meta.get('basis_provenance'))}.", "", NOTES["_all"], ""]
+             "", f"Written {meta.get('written', '?')} by `vocaltract experiments`{quick} from "
+             f"`results.json` (this folder). Basis: `{meta.get('basis', '?')}`"
+             f"{_provenance(meta.get('basis_provenance'))}.", "",
+             "Each experiment's figures and numbers were made by the command and at the "
+             "commit of its row:", ""] + _provenance_table(doc) + [NOTES["_all"], ""]
+    lines += _summary(doc)
     for name in TITLES:
         entry = doc["experiments"].get(name)
         if entry is None:
@@ -116,20 +304,25 @@ def markdown(doc: dict, out: Path) -> str:
             lines += [f"{what}: {entry.get('reason', '?')}", ""]
             continue
         if "run_time_s" in entry:
+            p = entry.get("provenance", {})
             lines += [f"Run time {entry['run_time_s']:.0f} s"
-                      f"{' (quick)' if entry.get('quick') else ''}.", ""]
+                      f"{' (quick)' if entry.get('quick') else ''}; made by "
+                      f"`{p.get('command', '?')}` at {p.get('git_commit', '?')}.", ""]
         for fig in entry.get("figures", []):
             try:
                 rel = Path(fig).resolve().relative_to(out.resolve())
             except ValueError:
                 rel = Path(fig)
             lines.append(f"![{Path(fig).stem}]({rel.as_posix()})")
+        if name == "ablations":
+            lines += _ablation_table(entry)
         lines += ["", "| quantity | paper | ours | ours − paper | unit | note |",
                   "|---|---|---|---|---|---|"]
         for r in entry.get("comparisons", []):
             lines.append("| " + " | ".join(_fmt(r.get(k)) for k in (
                 "quantity", "paper", "ours", "difference", "unit", "note")) + " |")
         lines += ["", NOTES.get(name, ""), ""]
+    lines += _fit_figures(out)
     if "total_run_time_s" in meta:
         lines += [f"Total run time of the last `vocaltract experiments` call: "
                   f"{meta['total_run_time_s']:.0f} s.", ""]
