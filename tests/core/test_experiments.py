@@ -142,11 +142,13 @@ def test_checks_pass_and_fail_as_their_definition_says():
                                                           "TB_Y": 20, "TD_X": 5, "TD_Y": 9})]
     rows = dynamics.checks(good, dynamics.summary_table(good), {})
     assert [r["passed"] for r in rows] == [True, True, True]
+    assert [r["score"] for r in rows] == ["1/1 frequencies", "3/3", "2/2"]
     bad = [_fake_result("jaw_rotation", 3.0, 2.0, k, {"MN_Y": 10 + 10 * k, "TT_Y": 20,
                                                        "TB_Y": 25, "TD_Y": 30})
            for k in (0.0, 0.25)]
     rows = dynamics.checks(bad, dynamics.summary_table(bad), {})
     assert rows[0]["passed"] is False and rows[-1]["passed"] is False
+    assert rows[0]["score"] == "0/1 frequencies" and rows[-1]["score"] == "0/2"
 
 
 def test_bag_comparison_of_identical_results_passes_and_of_shifted_fails():

@@ -54,7 +54,7 @@ def claims(name: str, entry: dict, factor: float) -> dict:
                 "numbers": row["note"]}
     elif name == "dynamics":
         for c in entry["results"]["checks"]:
-            out[c["check"]] = {"paper": "holds", "ours": None, "holds": c["passed"],
+            out[c["check"]] = {"paper": "holds", "ours": c.get("score"), "holds": c["passed"],
                                "unit": "", "numbers": c["numbers"]}
     return out
 

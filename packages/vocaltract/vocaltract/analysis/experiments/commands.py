@@ -140,7 +140,8 @@ def variance_rows(basis) -> list[dict]:
               "tongue": "tongue commands (3 principal components)",
               "together": "the six commands together"}
     return [comparison(f"variance of the corpus lambdas explained by {labels[key]}",
-                       100 * PAPER_VARIANCE[key], 100 * float(basis.variance_fraction[key]),
+                       round(100 * PAPER_VARIANCE[key], 6),
+                       100 * float(basis.variance_fraction[key]),
                        "%", f"{basis.provenance.get('n_frames', '?')} fitted frames")
             for key in labels if key in basis.variance_fraction]
 

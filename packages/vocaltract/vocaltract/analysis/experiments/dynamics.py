@@ -304,21 +304,21 @@ def checks(results: list[dict], table: dict, cfg: dict) -> list[dict]:
     out = []
     # (1) jaw rotation: MN vertical lag exceeds the tongue nodes' vertical lags
     if "jaw_rotation" in table:
-        details, ok, evaluated = [], True, False
+        details, n_ok, n_all = [], 0, 0
         for fk, row in table["jaw_rotation"].items():
             mn = row.get("MN_Y", [np.nan])[0]
             tongue = {n: row.get(f"{n}_Y", [np.nan])[0] for n in TONGUE_NODES}
             finite = [v for v in tongue.values() if np.isfinite(v)]
             if not np.isfinite(mn) or not finite:
                 continue
-            evaluated = True
-            ok &= bool(all(mn > v for v in finite))
+            n_all += 1
+            n_ok += int(all(mn > v for v in finite))
             details.append(f"{fk} Hz: MN_Y {mn:.1f} vs " + ", ".join(
                 f"{n}_Y {v:.1f}" for n, v in tongue.items()) + " deg")
         out.append({"check": "jaw rotation: MN vertical lag exceeds the tongue nodes' "
                              "vertical lags (Fig. 9 top)",
-                    "passed": bool(ok and evaluated) if evaluated else None,
-                    "numbers": "; ".join(details)})
+                    "passed": (n_ok == n_all) if n_all else None,
+                    "score": f"{n_ok}/{n_all} frequencies", "numbers": "; ".join(details)})
     # (2) horizontal tongue motion lags less than vertical
     for command in ("tongue_body", "tongue_dorsum", "tongue_tip"):
         if command not in table:
@@ -333,7 +333,7 @@ def checks(results: list[dict], table: dict, cfg: dict) -> list[dict]:
                     details.append(f"{fk} Hz {n}: X {x:.1f} / Y {y:.1f}")
         out.append({"check": f"{command}: horizontal tongue motion lags less than vertical"
                              + (" (Fig. 9 bottom)" if command == "tongue_body" else ""),
-                    "passed": (n_ok == n_all) if n_all else None,
+                    "passed": (n_ok == n_all) if n_all else None, "score": f"{n_ok}/{n_all}",
                     "numbers": f"{n_ok}/{n_all} node-frequency pairs; " + "; ".join(details)
                                + " deg"})
     # (3) more cocontraction, smaller lags (jaw rotation, MN and TT vertical; Fig. 10)
@@ -359,10 +359,11 @@ def checks(results: list[dict], table: dict, cfg: dict) -> list[dict]:
                 n_ok += int(c_hi["lag_deg"] < c_lo["lag_deg"])
                 details.append(f"{f:g} Hz {a:g} SD {key}: {c_lo['lag_deg']:.1f} -> "
                                f"{c_hi['lag_deg']:.1f}")
-        out.append({"check": f"jaw rotation: cocontraction {100 * lo:.0f} % -> "
-                             f"{100 * hi:.0f} % gives smaller MN and TT vertical lags "
-                             f"(Fig. 10)", "passed": (n_ok == n_all) if n_all else None,
-                    "numbers": f"{n_ok}/{n_all}; " + "; ".join(details) + " deg"})
+        out.append({"check": "jaw rotation: more cocontraction gives smaller MN and TT "
+                             "vertical lags (Fig. 10)", "passed": (n_ok == n_all) if n_all
+                    else None, "score": f"{n_ok}/{n_all}",
+                    "numbers": f"cocontraction {100 * lo:.0f} % -> {100 * hi:.0f} %: "
+                               f"{n_ok}/{n_all}; " + "; ".join(details) + " deg"})
     return out
 
 
