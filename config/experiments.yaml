@@ -154,36 +154,38 @@ costs:
 # additivity_factor x the paper's (the target of issue 17), and the Sec. II D checks.
 # model: overrides of config/model.yaml (merged at every depth); config: overrides of this
 # file; basis: force = the force-cost basis (the same corpus, the other fit criterion).
+# kind: what the variant changes: an element of the model, of our protocol (what the paper
+# does not state: Fig. 7's sampling and step, the cocontraction level), or the corpus side.
 ablations:
   additivity_factor: 2.0
   variants:
-    - {name: baseline, what: the model and protocol as configured,
+    - {name: baseline, kind: model, what: the model and protocol as configured,
        experiments: [additivity, dynamics]}
-    - {name: no palate contact, what: "contact.stiffness_n_per_m 0 (the tongue passes
+    - {name: no palate contact, kind: model, what: "contact.stiffness_n_per_m 0 (the tongue passes
          through the palate and pharynx walls)", model: {contact: {stiffness_n_per_m: 0.0}},
        experiments: [additivity, dynamics]}
-    - {name: no passive tension, what: "muscle.passive_tension_scale 0 (a factor on Table I's K_p of
+    - {name: no passive tension, kind: model, what: "muscle.passive_tension_scale 0 (a factor on Table I's K_p of
          MH, OP, RE; physics.system.build_kernel): passive tension off", model: {muscle: {passive_tension_scale: 0.0}},
        experiments: [additivity, dynamics]}
-    - {name: no gravity, what: gravity_m_per_s2 0, model: {gravity_m_per_s2: 0.0},
+    - {name: no gravity, kind: model, what: gravity_m_per_s2 0, model: {gravity_m_per_s2: 0.0},
        experiments: [additivity, dynamics]}
-    - {name: fewer slack fibres, what: "25 % cocontraction in every posture of Fig. 7
+    - {name: fewer slack fibres, kind: protocol, what: "25 % cocontraction in every posture of Fig. 7
          (more fibres above threshold, fewer switching between slack and active)",
        config: {additivity: {cocontraction: 0.25}}, experiments: [additivity]}
-    - {name: small step, what: "Fig. 7 step 0.5 SD instead of 2 SD (local linearity)",
+    - {name: small step, kind: protocol, what: "Fig. 7 step 0.5 SD instead of 2 SD (local linearity)",
        config: {additivity: {step_sd: 0.5}}, experiments: [additivity]}
-    - {name: narrow range, what: "Fig. 7 initial configurations within +-1 SD instead of
+    - {name: narrow range, kind: protocol, what: "Fig. 7 initial configurations within +-1 SD instead of
          +-2 SD", config: {additivity: {initial_range_sd: 1.0}}, experiments: [additivity]}
-    - {name: force-cost basis, what: "the command basis of the force cost (corpus fitted
+    - {name: force-cost basis, kind: corpus, what: "the command basis of the force cost (corpus fitted
          with the other criterion)", basis: force, experiments: [additivity, dynamics]}
-    - {name: no force-velocity, what: "muscle.force_velocity factor 1 at every velocity
+    - {name: no force-velocity, kind: model, what: "muscle.force_velocity factor 1 at every velocity
          (f1 1, f2..f5 0)", model: {muscle: {force_velocity: {
          fast: {f1: 1.0, f2: 0.0, f3: 0.0, f4: 0.0, f5: 0.0},
          slow: {f1: 1.0, f2: 0.0, f3: 0.0, f4: 0.0, f5: 0.0}}}}, experiments: [dynamics]}
-    - {name: no fibre viscosity, what: "muscle.viscosity_time_s 0 (the paper's muscle; every
+    - {name: no fibre viscosity, kind: model, what: "muscle.viscosity_time_s 0 (the paper's muscle; every
          posture self-excites, lags are those of a limit cycle's fundamental)",
        model: {muscle: {viscosity_time_s: 0.0}}, experiments: [dynamics]}
-    - {name: cocontraction 50 %, what: "Sec. II D at 0 and 50 % cocontraction instead of 0
+    - {name: cocontraction 50 %, kind: protocol, what: "Sec. II D at 0 and 50 % cocontraction instead of 0
          and 25 %", config: {dynamics: {cocontractions: [0.0, 0.5]}}, experiments: [dynamics]}
   # names of the variants the reduced variant (--quick) runs
   only: null

@@ -47,9 +47,9 @@ def _claims_of(add, checks):
 @pytest.fixture
 def doc():
     fixed_tip = dict(ADDITIVITY, tongue_tip=(1.9, 2.5))
-    variants = [{"name": "baseline", "what": "as configured", "changes": {},
+    variants = [{"name": "baseline", "kind": "model", "what": "as configured", "changes": {},
                  "run": ["additivity", "dynamics"], "claims": _claims_of(ADDITIVITY, CHECKS)},
-                {"name": "no palate contact", "what": "contact off", "changes": {},
+                {"name": "no palate contact", "kind": "model", "what": "contact off", "changes": {},
                  "run": ["additivity"], "claims": _claims_of(fixed_tip, {})}]
     abl = {"additivity_factor": 2.0, "variants": variants,
            "attribution": ablations.attribution(variants)}
@@ -105,7 +105,7 @@ def test_verdicts_and_sources(doc, tmp_path):
     assert by_quantity["SG: components to 75 % of the variance"].rstrip(" |").endswith(
         "corpus")
     # a failing claim restored by an ablation names it; one restored by none says so
-    assert "holds without: no palate contact" in by_quantity[
+    assert "holds in ablation: no palate contact" in by_quantity[
         "tongue_tip: SD of the node displacement direction"]
     assert "holds in no ablation" in by_quantity[
         "jaw_protrusion: SD of the node displacement direction"]
@@ -116,6 +116,8 @@ def test_report_has_provenance_and_the_ablation_table(doc, tmp_path):
     assert re.search(r"\| additivity \| abc123 \| 2026-12-20T00:00:00Z \| "
                      r"`vocaltract experiments all` \|", text)
     assert "![fig7_additivity](fig7_additivity.png)" in text
+    assert "- Fig. 7 tongue_tip: direction SD within 2 x the paper's: fails as configured; " \
+           "holds in the ablation(s) no palate contact (model)" in text
     table = text.split("## Ablations", 1)[1]
     assert "| claim | paper | baseline | no palate contact |" in table
     assert "| Fig. 7 tongue_tip: direction SD within 2 x the paper's | 1.9 | 6.1 (**fails**) " \

@@ -108,7 +108,7 @@ def run(ctx: Context) -> dict:
     variants = []
     for v in progress(chosen, ctx, "ablations"):
         res = run_variant(ctx, v, modules, factor)
-        variants.append({"name": v["name"], "what": v["what"],
+        variants.append({"name": v["name"], "kind": v["kind"], "what": v["what"],
                          "changes": {k: v[k] for k in ("model", "config", "basis") if k in v},
                          **res})
     causes = attribution(variants)

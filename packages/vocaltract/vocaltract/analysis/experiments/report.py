@@ -165,7 +165,7 @@ def _cause(name: str, row: dict, factor: float, attribution: dict | None) -> str
     if attribution is None or key is None or key not in attribution:
         return source.split(":")[0]
     fixed = attribution[key]
-    return ("model; holds without: " + ", ".join(fixed)) if fixed else \
+    return ("model; holds in ablation: " + ", ".join(fixed)) if fixed else \
         "model or basis; holds in no ablation"
 
 
@@ -211,9 +211,12 @@ def _summary(doc: dict) -> list[str]:
               " The variance split, the components of Fig. 6 and the cost-function angles "
               "are statistics of that corpus's fitted lambdas."]
     if attribution is not None:
+        kinds = {v["name"]: v.get("kind", "") for v in
+                 doc["experiments"]["ablations"]["results"]["variants"]}
         for claim, fixed in attribution.items():
             lines.append(f"- {claim}: fails as configured; "
-                         + (f"holds without {', '.join(fixed)} (measured, Ablations)."
+                         + ("holds in the ablation(s) " + ", ".join(
+                             f"{n} ({kinds[n]})" for n in fixed) + " (measured, Ablations)."
                             if fixed else "holds in no variant of the Ablations: no "
                             "switchable element of the model explains it."))
         if not attribution:
@@ -225,9 +228,9 @@ def _ablation_table(entry: dict) -> list[str]:
     """Claims (rows) against the variants (columns): ours and holds / fails."""
     variants = entry["results"]["variants"]
     claims = list(dict.fromkeys(c for v in variants for c in v["claims"]))
-    lines = ["| variant | what it changes | experiments |", "|---|---|---|"]
-    lines += [f"| {v['name']} | {_fmt(v['what'])} | {', '.join(v['run'])} |"
-              for v in variants]
+    lines = ["| variant | kind | what it changes | experiments |", "|---|---|---|---|"]
+    lines += [f"| {v['name']} | {v.get('kind', '')} | {_fmt(v['what'])} | "
+              f"{', '.join(v['run'])} |" for v in variants]
     lines += ["", "| claim | paper | " + " | ".join(v["name"] for v in variants) + " |",
               "|---|---|" + "---|" * len(variants)]
     for claim in claims:
