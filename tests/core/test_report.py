@@ -49,8 +49,8 @@ def doc():
     fixed_tip = dict(ADDITIVITY, tongue_tip=(1.9, 2.5))
     variants = [{"name": "baseline", "kind": "model", "what": "as configured", "changes": {},
                  "run": ["additivity", "dynamics"], "claims": _claims_of(ADDITIVITY, CHECKS)},
-                {"name": "no palate contact", "kind": "model", "what": "contact off", "changes": {},
-                 "run": ["additivity"], "claims": _claims_of(fixed_tip, {})}]
+                {"name": "no palate contact", "kind": "model", "what": "contact off",
+                 "changes": {}, "run": ["additivity"], "claims": _claims_of(fixed_tip, {})}]
     abl = {"additivity_factor": 2.0, "variants": variants,
            "attribution": ablations.attribution(variants)}
     exps = {
