@@ -652,8 +652,13 @@ def damping_sweep(ctx: Context) -> dict:
                                            "integrator": {**params["integrator"],
                                                           **TIGHT_NEWTON}})
         stability[eta] = survey(tight, sweep["stability_postures"], basis=ctx.basis)
-    stable = {eta: all("error" not in r and r["growth_rate_per_s"] < 0 for r in rows)
-              for eta, rows in stability.items()}
+    # a posture without an equilibrium at some viscosity (the continuation breaks down) is
+    # not evaluated there: the verdict is over the postures that have one
+    solved = {eta: [r for r in rows if "error" not in r] for eta, rows in stability.items()}
+    stable = {eta: bool(rows) and all(r["growth_rate_per_s"] < 0 for r in rows)
+              for eta, rows in solved.items()}
+    unsolved = {eta: [r["posture"] for r in rows if "error" in r]
+                for eta, rows in stability.items()}
     chosen = float(params["muscle"]["viscosity_time_s"])
     path = ctx.out / "lags_vs_damping.png"
     plot_lags_vs_damping(tables, stable, chosen, path)
@@ -673,12 +678,15 @@ def damping_sweep(ctx: Context) -> dict:
             f"{len(diffs)} coordinate-frequency pairs of {', '.join(sweep['commands'])}", 0.0,
             float(np.mean(diffs)) if diffs else float("nan"), "deg",
             (f"[{min(diffs):.1f}, {max(diffs):.1f}]" if diffs else "") + "; "
-            + ("stable" if stable[eta] else "self-excited") + "; the paper has no fibre "
-            "viscosity"))
+            + ("stable" if stable[eta] else "self-excited")
+            + (f" (not solved: {', '.join(unsolved[eta])})" if unsolved[eta] else "")
+            + "; the paper has no fibre viscosity"))
     return {"figures": [str(path)],
             "results": {"viscosity_time_s": sorted(tables), "chosen_viscosity_time_s": chosen,
                         "smallest_stable_viscosity_time_s": base,
                         "stable": {f"{eta:g}": ok for eta, ok in stable.items()},
+                        "postures_without_equilibrium": {f"{eta:g}": u
+                                                         for eta, u in unsolved.items()},
                         "lags_averaged_deg": {f"{eta:g}": t for eta, t in tables.items()},
                         "stability": {f"{eta:g}": r for eta, r in stability.items()},
                         "failed_trials": {f"{eta:g}": f for eta, f in failed.items()}},
