@@ -19,3 +19,12 @@ def test_a_generator_without_a_section_is_an_error(monkeypatch):
     monkeypatch.setitem(docs.SECTIONS, "nowhere", lambda: "")
     with pytest.raises(ConfigError, match="nowhere"):
         docs.update(check=True)
+
+
+def test_a_generated_file_that_differs_from_its_data_is_found(monkeypatch):
+    """docs/results/report.md is the report of results.json: a different rendering is
+    found."""
+    name = "docs/results/report.md"
+    assert name in docs.FILES
+    monkeypatch.setitem(docs.FILES, name, lambda: "# another report\n")
+    assert docs.update(check=True) == [name]

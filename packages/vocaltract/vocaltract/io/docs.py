@@ -11,8 +11,10 @@ fraction, a benchmark) is not typed into a README: it sits in a section between 
 that ``vocaltract docs`` rewrites from the file, with the function of :data:`SECTIONS`
 that computes it. ``vocaltract docs --check`` rewrites nothing and fails when a section is
 out of date (``tests/core/test_docs.py`` runs it): a README can no longer drift from its
-data. The sections are found in the Markdown files of the checkout (:data:`DOC_FILES`); this
-is a tool of the repository, not of an installed package.
+data. The sections are found in the Markdown files of the checkout (:data:`DOC_FILES`); whole
+generated files (:data:`FILES`: ``docs/results/report.md``, the report of
+``docs/results/results.json``) are rewritten and checked the same way. This is a tool of the
+repository, not of an installed package.
 """
 
 from __future__ import annotations
@@ -205,15 +207,22 @@ def _basis_table() -> str:
     return "\n".join(out)
 
 
+def _results_report() -> str:
+    """docs/results/report.md, the whole file: the report of docs/results/results.json
+    (:func:`vocaltract.analysis.experiments.report.markdown`), so that it cannot drift from
+    the results nor from the fit files whose figures it shows."""
+    from vocaltract.analysis.experiments import report
+
+    out = _root() / RESULTS_DIR
+    return report.markdown(report.load(out), out)
+
+
 def _results_table() -> str:
     """The paper's numbers beside ours (docs/results/results.json, written by `vocaltract
     experiments all`): the summary table of docs/results/report.md."""
-    import json
-
     from vocaltract.analysis.experiments import report
 
-    root = _root()
-    doc = json.loads((root / RESULTS_DIR / "results.json").read_text())
+    doc = report.load(_root() / RESULTS_DIR)
     prov = {p.get("git_commit") for e in doc["experiments"].values()
             if (p := e.get("provenance"))}
     commands = {e["provenance"]["command"] for e in doc["experiments"].values()
@@ -224,6 +233,12 @@ def _results_table() -> str:
             + ", ".join(str(c)[:10] for c in sorted(prov, key=str))
             + f"; the full report with every figure is `{RESULTS_DIR}/report.md`."])
 
+
+#: Whole files (relative to the checkout) that a function writes: ``vocaltract docs``
+#: rewrites them, ``--check`` compares them.
+FILES: dict[str, Callable[[], str]] = {
+    f"{RESULTS_DIR}/report.md": _results_report,
+}
 
 #: Generated sections by name: each function returns the section's Markdown.
 SECTIONS: dict[str, Callable[[], str]] = {
@@ -245,12 +260,14 @@ def _root() -> Path:
 
 
 def update(check: bool = False) -> list[str]:
-    """Rewrite every generated section of :data:`DOC_FILES` (``check``: only compare).
+    """Rewrite every generated section of :data:`DOC_FILES` and every file of :data:`FILES`
+    (``check``: only compare).
 
     Returns
     -------
     list of str
-        ``file: section`` of the sections that were (``check``: would be) changed.
+        ``file: section`` of the sections and ``file`` of the files that were (``check``:
+        would be) changed.
 
     Raises
     ------
@@ -282,6 +299,13 @@ def update(check: bool = False) -> list[str]:
     missing = sorted(set(SECTIONS) - seen)
     if missing:
         raise ConfigError(f"generated sections {missing} appear in none of {DOC_FILES}")
+    for rel, make in FILES.items():
+        path = root / rel
+        text = make()
+        if not path.exists() or path.read_text() != text:
+            changed.append(rel)
+            if not check:
+                path.write_text(text)
     return changed
 
 
