@@ -387,10 +387,14 @@ def test_sec2d_trials_on_two_workers_match_one_process(tmp_path):
         runs[jobs] = dynamics.in_core_trials(model, basis, trials, cfg, ctx)
     assert len(runs[1]["results"]) == len(trials) and runs[1]["failed"] == []
     # Equal to the Newton tolerance, not bitwise: a model keeps its Newton matrix from one
-    # trial to the next, and here the second trial runs on another worker's fresh model.
+    # trial to the next, and here the second trial runs on another worker's fresh model
+    # (which worker runs which trial varies). Amplitudes: relative 1e-5, or a tenth of the
+    # Newton position tolerance (1e-8 m) for a coordinate the command hardly moves
+    # (measured: 1.2e-10 m on a 9.5 um TD_Y_rel, 1.3e-5 relative).
     for a, b in zip(runs[1]["results"], runs[2]["results"]):
         assert a["trial"] == b["trial"]
         for coord, x in a["analysis"]["coordinates"].items():
             y = b["analysis"]["coordinates"][coord]
             assert y["lag_deg"] == pytest.approx(x["lag_deg"], abs=1e-3), coord
-            assert y["amplitude_m"] == pytest.approx(x["amplitude_m"], rel=1e-5), coord
+            assert y["amplitude_m"] == pytest.approx(x["amplitude_m"], rel=1e-5,
+                                                     abs=1e-9), coord
