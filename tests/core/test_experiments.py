@@ -142,11 +142,13 @@ def test_checks_pass_and_fail_as_their_definition_says():
                                                           "TB_Y": 20, "TD_X": 5, "TD_Y": 9})]
     rows = dynamics.checks(good, dynamics.summary_table(good), {})
     assert [r["passed"] for r in rows] == [True, True, True]
+    assert [r["score"] for r in rows] == ["1/1 frequencies", "3/3", "2/2"]
     bad = [_fake_result("jaw_rotation", 3.0, 2.0, k, {"MN_Y": 10 + 10 * k, "TT_Y": 20,
                                                        "TB_Y": 25, "TD_Y": 30})
            for k in (0.0, 0.25)]
     rows = dynamics.checks(bad, dynamics.summary_table(bad), {})
     assert rows[0]["passed"] is False and rows[-1]["passed"] is False
+    assert rows[0]["score"] == "0/1 frequencies" and rows[-1]["score"] == "0/2"
 
 
 def test_bag_comparison_of_identical_results_passes_and_of_shifted_fails():
@@ -386,7 +388,10 @@ def test_sec2d_trials_on_two_workers_match_one_process(tmp_path):
     assert len(runs[1]["results"]) == len(trials) and runs[1]["failed"] == []
     # Equal to the Newton tolerance, not bitwise: a model keeps its Newton matrix (and the
     # contraction rate of its stopping rule) from one trial to the next, and here the second
-    # trial runs on another worker's fresh model.
+    # trial runs on another worker's fresh model (which worker runs which trial varies).
+    # Amplitudes: relative 1e-5, or the Newton position tolerance for a coordinate the
+    # command hardly moves (measured: 1.6 nm on a 69 um amplitude, 1.2e-10 m on a 9.5 um
+    # TD_Y_rel).
     newton_tol = model.params["integrator"]["newton_tol_position_m"]
     for a, b in zip(runs[1]["results"], runs[2]["results"]):
         assert a["trial"] == b["trial"]

@@ -304,21 +304,21 @@ def checks(results: list[dict], table: dict, cfg: dict) -> list[dict]:
     out = []
     # (1) jaw rotation: MN vertical lag exceeds the tongue nodes' vertical lags
     if "jaw_rotation" in table:
-        details, ok, evaluated = [], True, False
+        details, n_ok, n_all = [], 0, 0
         for fk, row in table["jaw_rotation"].items():
             mn = row.get("MN_Y", [np.nan])[0]
             tongue = {n: row.get(f"{n}_Y", [np.nan])[0] for n in TONGUE_NODES}
             finite = [v for v in tongue.values() if np.isfinite(v)]
             if not np.isfinite(mn) or not finite:
                 continue
-            evaluated = True
-            ok &= bool(all(mn > v for v in finite))
+            n_all += 1
+            n_ok += int(all(mn > v for v in finite))
             details.append(f"{fk} Hz: MN_Y {mn:.1f} vs " + ", ".join(
                 f"{n}_Y {v:.1f}" for n, v in tongue.items()) + " deg")
         out.append({"check": "jaw rotation: MN vertical lag exceeds the tongue nodes' "
                              "vertical lags (Fig. 9 top)",
-                    "passed": bool(ok and evaluated) if evaluated else None,
-                    "numbers": "; ".join(details)})
+                    "passed": (n_ok == n_all) if n_all else None,
+                    "score": f"{n_ok}/{n_all} frequencies", "numbers": "; ".join(details)})
     # (2) horizontal tongue motion lags less than vertical
     for command in ("tongue_body", "tongue_dorsum", "tongue_tip"):
         if command not in table:
@@ -333,7 +333,7 @@ def checks(results: list[dict], table: dict, cfg: dict) -> list[dict]:
                     details.append(f"{fk} Hz {n}: X {x:.1f} / Y {y:.1f}")
         out.append({"check": f"{command}: horizontal tongue motion lags less than vertical"
                              + (" (Fig. 9 bottom)" if command == "tongue_body" else ""),
-                    "passed": (n_ok == n_all) if n_all else None,
+                    "passed": (n_ok == n_all) if n_all else None, "score": f"{n_ok}/{n_all}",
                     "numbers": f"{n_ok}/{n_all} node-frequency pairs; " + "; ".join(details)
                                + " deg"})
     # (3) more cocontraction, smaller lags (jaw rotation, MN and TT vertical; Fig. 10)
@@ -359,10 +359,11 @@ def checks(results: list[dict], table: dict, cfg: dict) -> list[dict]:
                 n_ok += int(c_hi["lag_deg"] < c_lo["lag_deg"])
                 details.append(f"{f:g} Hz {a:g} SD {key}: {c_lo['lag_deg']:.1f} -> "
                                f"{c_hi['lag_deg']:.1f}")
-        out.append({"check": f"jaw rotation: cocontraction {100 * lo:.0f} % -> "
-                             f"{100 * hi:.0f} % gives smaller MN and TT vertical lags "
-                             f"(Fig. 10)", "passed": (n_ok == n_all) if n_all else None,
-                    "numbers": f"{n_ok}/{n_all}; " + "; ".join(details) + " deg"})
+        out.append({"check": "jaw rotation: more cocontraction gives smaller MN and TT "
+                             "vertical lags (Fig. 10)", "passed": (n_ok == n_all) if n_all
+                    else None, "score": f"{n_ok}/{n_all}",
+                    "numbers": f"cocontraction {100 * lo:.0f} % -> {100 * hi:.0f} %: "
+                               f"{n_ok}/{n_all}; " + "; ".join(details) + " deg"})
     return out
 
 
@@ -651,8 +652,13 @@ def damping_sweep(ctx: Context) -> dict:
                                            "integrator": {**params["integrator"],
                                                           **TIGHT_NEWTON}})
         stability[eta] = survey(tight, sweep["stability_postures"], basis=ctx.basis)
-    stable = {eta: all("error" not in r and r["growth_rate_per_s"] < 0 for r in rows)
-              for eta, rows in stability.items()}
+    # a posture without an equilibrium at some viscosity (the continuation breaks down) is
+    # not evaluated there: the verdict is over the postures that have one
+    solved = {eta: [r for r in rows if "error" not in r] for eta, rows in stability.items()}
+    stable = {eta: bool(rows) and all(r["growth_rate_per_s"] < 0 for r in rows)
+              for eta, rows in solved.items()}
+    unsolved = {eta: [r["posture"] for r in rows if "error" in r]
+                for eta, rows in stability.items()}
     chosen = float(params["muscle"]["viscosity_time_s"])
     path = ctx.out / "lags_vs_damping.png"
     plot_lags_vs_damping(tables, stable, chosen, path)
@@ -672,12 +678,15 @@ def damping_sweep(ctx: Context) -> dict:
             f"{len(diffs)} coordinate-frequency pairs of {', '.join(sweep['commands'])}", 0.0,
             float(np.mean(diffs)) if diffs else float("nan"), "deg",
             (f"[{min(diffs):.1f}, {max(diffs):.1f}]" if diffs else "") + "; "
-            + ("stable" if stable[eta] else "self-excited") + "; the paper has no fibre "
-            "viscosity"))
+            + ("stable" if stable[eta] else "self-excited")
+            + (f" (not solved: {', '.join(unsolved[eta])})" if unsolved[eta] else "")
+            + "; the paper has no fibre viscosity"))
     return {"figures": [str(path)],
             "results": {"viscosity_time_s": sorted(tables), "chosen_viscosity_time_s": chosen,
                         "smallest_stable_viscosity_time_s": base,
                         "stable": {f"{eta:g}": ok for eta, ok in stable.items()},
+                        "postures_without_equilibrium": {f"{eta:g}": u
+                                                         for eta, u in unsolved.items()},
                         "lags_averaged_deg": {f"{eta:g}": t for eta, t in tables.items()},
                         "stability": {f"{eta:g}": r for eta, r in stability.items()},
                         "failed_trials": {f"{eta:g}": f for eta, f in failed.items()}},
