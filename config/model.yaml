@@ -83,7 +83,7 @@ muscle:
   # -1.96 /s, 9.8 Hz (frame 14, hyoid); at dt / 4 likewise (-1.44 /s, -1.91 /s). 30 ms leaves
   # 20 fitted frames unstable (up to +0.73 /s, frame 14), 25 ms 12 of the 73 (+3.2 /s). The
   # former 50 ms (J. Neurosci. 29(40):12606, 2009: B = 0.05 K) overdamps: no least stable
-  # mode oscillates. What it adds to the Sec. II D lags: docs/figures/lags_vs_damping.png
+  # mode oscillates. What it adds to the Sec. II D lags: docs/results/lags_vs_damping.png
   # (`vocaltract experiments dynamics --damping-sweep`). tests/core/test_stability.py.
   viscosity_time_s: 0.035
   # Passive tension K_p [l - l_rest]^+ (Sec. I C: "passive muscle stiffness"; the paper gives
