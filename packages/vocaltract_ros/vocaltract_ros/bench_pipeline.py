@@ -384,9 +384,12 @@ def separate_run(args, context, model):
         wall = time.monotonic() - wall0
     finally:
         probe.running = False
+        # the recorder first, while the paused simulator's writers still exist to deliver what
+        # is on its way (a writer whose process has exited does not: the bag lost its last
+        # 0.2 s when the simulator was stopped first)
+        complete = recorder.finish()
         simulator.send_signal(signal.SIGINT)
         simulator.wait(timeout=30)
-        complete = recorder.finish()
         spin.stop()
         node.destroy_node()
         probe.destroy_node()
