@@ -149,3 +149,17 @@ def test_additivity_claims_hold_within_the_factor_both_ways():
             comparison("c: SD", 2.0, 0.9), comparison("d: SD", 2.0, None)]
     got = ablations.claims("additivity", {"comparisons": rows}, 2.0)
     assert [c["holds"] for c in got.values()] == [True, False, False, False]
+
+
+def test_figures_are_kept_relative_to_the_results_folder(doc, tmp_path):
+    """A results folder written in another checkout (absolute figure paths there) renders
+    and stores the same links here: the report does not depend on the checkout's place."""
+    (tmp_path / "fig7_additivity.png").write_bytes(b"png")
+    elsewhere = "/elsewhere/checkout/docs/results/fig7_additivity.png"
+    entry = dict(doc["experiments"]["additivity"], figures=[elsewhere, str(tmp_path / "x.png"),
+                                                             "/not/here/fig_missing.png"])
+    report.write(tmp_path, {"additivity": entry}, {"quick": False})
+    saved = json.loads((tmp_path / "results.json").read_text())
+    assert saved["experiments"]["additivity"]["figures"] == [
+        "fig7_additivity.png", "x.png", "/not/here/fig_missing.png"]
+    assert "![fig7_additivity](fig7_additivity.png)" in (tmp_path / "report.md").read_text()

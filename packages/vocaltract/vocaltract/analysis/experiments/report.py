@@ -113,6 +113,17 @@ def load(out: Path) -> dict:
     return {"experiments": {}}
 
 
+def figure_path(fig: str, out: Path) -> str:
+    """A figure's path relative to the results folder ``out`` when it is in it (by its
+    place, or by its name for an entry written in another checkout), else as given: the
+    report's links and results.json do not depend on where the checkout is."""
+    fig, out = Path(fig), Path(out)
+    try:
+        return fig.resolve().relative_to(out.resolve()).as_posix()
+    except ValueError:
+        return fig.name if (out / fig.name).exists() else fig.as_posix()
+
+
 def write(out: Path, entries: dict, meta: dict) -> tuple[Path, Path]:
     """Merge ``entries`` ({name: run() result or {"status": "skipped", "reason"}}) into
     ``out/results.json`` and rewrite ``out/report.md``."""
@@ -122,6 +133,8 @@ def write(out: Path, entries: dict, meta: dict) -> tuple[Path, Path]:
     doc.setdefault("experiments", {})
     for name, entry in entries.items():
         doc["experiments"][name] = to_jsonable(entry)
+    for entry in doc["experiments"].values():
+        entry["figures"] = [figure_path(f, out) for f in entry.get("figures", [])]
     doc["meta"] = to_jsonable({**doc.get("meta", {}), **meta,
                                "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
     results = out / "results.json"
@@ -312,11 +325,7 @@ def markdown(doc: dict, out: Path) -> str:
                       f"{' (quick)' if entry.get('quick') else ''}; made by "
                       f"`{p.get('command', '?')}` at {p.get('git_commit', '?')}.", ""]
         for fig in entry.get("figures", []):
-            try:
-                rel = Path(fig).resolve().relative_to(out.resolve())
-            except ValueError:
-                rel = Path(fig)
-            lines.append(f"![{Path(fig).stem}]({rel.as_posix()})")
+            lines.append(f"![{Path(fig).stem}]({figure_path(fig, out)})")
         if name == "ablations":
             lines += _ablation_table(entry)
         lines += ["", "| quantity | paper | ours | ours − paper | unit | note |",
