@@ -33,11 +33,13 @@ class MessageLayoutError(VocalTractError):
     """A message's serialised layout is not the one the templates need."""
 
 
-#: Marker values of the stamps in a template (the i-th stamp's bytes XOR i): no zero byte,
-#: since the serialiser leaves its padding bytes uninitialised and small integers are full
-#: of zeros, a marker such as 0x2B2B0000 was sometimes found twice.
-_STAMP_SEC = 0x5A5A5A5A
-_STAMP_NANOSEC = 0x2B2B2B2B
+#: Marker values of the two serialisations of a template (the i-th stamp's bytes XOR i): the
+#: serialiser leaves its padding bytes uninitialised, so a marker may also turn up in the
+#: garbage of one serialisation (seen: a stamp marker twice, at startup, now and then); a
+#: field is where both serialisations hold their own marker.
+_STAMP_MARKERS = ((0x5A5A5A5A, 0x2B2B2B2B), (0x3C3C3C3C, 0x1D1D1D1D))
+_DOUBLE_MARKERS = (1.0e200, 1.0e199)
+_FLOAT_MARKERS = (1.0e30, 1.0e29)
 
 
 class Serialised:
@@ -46,10 +48,10 @@ class Serialised:
     Python message (its string arrays, its field checks, one object per point), about 3x
     cheaper for the state messages and 20x for the markers.
 
-    The layout is found, not assumed: each changing number is set to a distinct marker value
-    and the template is searched for its bytes (every marker found exactly once, each array
-    contiguous). Valid because every array has a fixed length and every string a fixed
-    value for the node's lifetime.
+    The layout is found, not assumed: the message is serialised twice, each changing number
+    set to a distinct marker value each time, and a field is at the one offset where both
+    serialisations hold its marker (each array contiguous). Valid because every array has a
+    fixed length and every string a fixed value for the node's lifetime.
 
     Parameters
     ----------
@@ -70,8 +72,46 @@ class Serialised:
 
     def __init__(self, msg, stamps, scalars=(), arrays=()):
         self.msg_type = type(msg)
-        doubles = iter(1.0e200 * (1.0 + 1e-6 * k) for k in itertools.count(1))
-        floats = iter(1.0e30 * (1.0 + 1e-5 * k) for k in itertools.count(1))
+        marked = [self._mark(msg, stamps, scalars, arrays, g) for g in (0, 1)]
+        raws = [raw for raw, _ in marked]
+        if any(raw[:2] != b'\x00\x01' for raw in raws) or len(raws[0]) != len(raws[1]):
+            raise MessageLayoutError(f'{self.msg_type.__name__}: not little-endian CDR of a '
+                                     f'fixed layout')
+
+        def find(fields, what):
+            """The one offset where serialisation g holds ``fields[g]`` (bytes)."""
+            first, second = fields
+            hits, at = [], raws[0].find(first)
+            while at >= 0:
+                if raws[1].startswith(second, at):
+                    hits.append(at)
+                at = raws[0].find(first, at + 1)
+            if len(hits) != 1:
+                raise MessageLayoutError(f'{self.msg_type.__name__}.{what}: not found once in '
+                                         f'its serialised form')
+            return hits[0]
+
+        (stamps0, scalars0, layouts0), (stamps1, scalars1, layouts1) = \
+            (plan for _, plan in marked)
+        self._stamps = [
+            (find((struct.pack('<i', a[0]), struct.pack('<i', b[0])), path + '.sec'),
+             find((struct.pack('<I', a[1]), struct.pack('<I', b[1])), path + '.nanosec'))
+            for path, a, b in zip(stamps, stamps0, stamps1)]
+        self._scalars = [find((struct.pack('<d', a), struct.pack('<d', b)), path)
+                         for path, a, b in zip(scalars, scalars0, scalars1)]
+        self._arrays = []
+        for (path, _), a, b in zip(arrays, layouts0, layouts1):
+            at = find((a.tobytes(), b.tobytes()), path + ' (contiguous)')
+            self._arrays.append((at, a.dtype.str, a.size, a.shape))
+        self._template = bytes(raws[0])
+
+    def _mark(self, msg, stamps, scalars, arrays, generation):
+        """Set every changing number of ``msg`` to the marker values of serialisation
+        ``generation`` (0 or 1); returns (its CDR bytes, (stamp markers, scalar markers,
+        array markers))."""
+        doubles = iter(_DOUBLE_MARKERS[generation] * (1.0 + 1e-6 * k)
+                       for k in itertools.count(1))
+        floats = iter(_FLOAT_MARKERS[generation] * (1.0 + 1e-5 * k) for k in itertools.count(1))
         scalar_values = []
         for path in scalars:
             obj, leaf = _field(msg, path)
@@ -95,35 +135,15 @@ class Serialised:
             else:
                 dtype, values = '<f8', [next(doubles) for _ in range(length)]
                 setattr(obj, leaf, array.array('d', values))
-            layouts.append((path, dtype, np.array(values, dtype)))
-        stamp_markers = [(_STAMP_SEC ^ (i * 0x01010101), _STAMP_NANOSEC ^ (i * 0x01010101))
-                         for i in range(len(stamps))]
-        for path, (sec, nanosec) in zip(stamps, stamp_markers):
+            layouts.append(np.array(values, dtype))
+        sec0, nanosec0 = _STAMP_MARKERS[generation]
+        stamp_values = [(sec0 ^ (i * 0x01010101), nanosec0 ^ (i * 0x01010101))
+                        for i in range(len(stamps))]
+        for path, (sec, nanosec) in zip(stamps, stamp_values):
             obj, leaf = _field(msg, path)
             time_msg = getattr(obj, leaf)
             time_msg.sec, time_msg.nanosec = sec, nanosec
-        raw = serialize_message(msg)
-        if raw[:2] != b'\x00\x01':
-            raise MessageLayoutError(f'{self.msg_type.__name__}: not little-endian CDR')
-
-        def find(pattern, what):
-            at = raw.find(pattern)
-            if at < 0 or raw.find(pattern, at + 1) >= 0:
-                raise MessageLayoutError(f'{self.msg_type.__name__}.{what}: not found once in '
-                                         f'its serialised form')
-            return at
-
-        self._stamps = [(find(struct.pack('<i', sec), path + '.sec'),
-                         find(struct.pack('<I', nanosec), path + '.nanosec'))
-                        for path, (sec, nanosec) in zip(stamps, stamp_markers)]
-        self._scalars = [find(struct.pack('<d', v), p) for v, p in zip(scalar_values, scalars)]
-        self._arrays = []
-        for path, dtype, values in layouts:
-            at = find(values.tobytes()[:values.itemsize], path)
-            if raw[at:at + values.nbytes] != values.tobytes():
-                raise MessageLayoutError(f'{self.msg_type.__name__}.{path}: not contiguous')
-            self._arrays.append((at, dtype, values.size, values.shape))
-        self._template = bytes(raw)
+        return serialize_message(msg), (stamp_values, scalar_values, layouts)
 
     def fill(self, sec, nanosec, scalars=(), arrays=()):
         """The serialised message with this stamp and these values (template order)."""
