@@ -40,8 +40,9 @@ class SpinThread:
     node's entities; if the spinning thread is building its wait set at that moment, it fails
     (``AttributeError`` on a destroyed guard condition, ``InvalidHandle: cannot use
     Destroyable because destruction was requested``). So :meth:`stop` first ends the spin
-    (a future the executor spins on is completed, which wakes it) and joins the thread, then
-    shuts the executor down; nodes are to be destroyed after that.
+    (a future the executor spins on is completed, which wakes it) and joins the thread, lets
+    a MultiThreadedExecutor's worker pool finish the handlers it holds, then shuts the
+    executor down; nodes are to be destroyed after that.
 
     Parameters
     ----------
@@ -69,6 +70,13 @@ class SpinThread:
             self._done.set_result(None)
         if self._thread.is_alive():
             self._thread.join(timeout=timeout_s)
+        # A MultiThreadedExecutor may still hold handlers in its worker pool that were made
+        # before the shutdown (they keep is_shutdown = False): run them to their end first,
+        # or they trigger the guard condition shutdown() destroys ("The following exception
+        # was never retrieved: cannot use Destroyable ...").
+        pool = getattr(self.executor, '_executor', None)
+        if pool is not None:
+            pool.shutdown(wait=True)
         self.executor.shutdown(timeout_sec=timeout_s)
 
 
