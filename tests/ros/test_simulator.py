@@ -502,7 +502,7 @@ def test_raw_lambda_overrides_commands_then_times_out(make_node, namespace, mode
         return None
 
     # Commands keep coming (as from a commander) during the whole test.
-    timer = probe.create_timer(0.02, lambda: commands.publish(_commands_msg(a)))
+    probe.create_timer(0.02, lambda: commands.publish(_commands_msg(a)))
     wait_for(lambda: last_is(from_commands), what='the commands lambda')
     raw = model.rest_lengths() * 0.96
     n0 = len(muscles.messages)
@@ -522,7 +522,6 @@ def test_raw_lambda_overrides_commands_then_times_out(make_node, namespace, mode
     wait_for(lambda: last_is(raw), what='the raw lambda again')
     time.sleep(0.6)
     assert last_is(raw)
-    timer.cancel()
 
 
 def test_invalid_commands_are_rejected(make_node, namespace, model, tmp_path):

@@ -258,6 +258,8 @@ class Recorder(Node):
     # -- discovery (executor thread) ------------------------------------------------------
 
     def _discover(self):
+        if self._finished:   # the timer is not cancelled: a handler the executor has made
+            return           # already would fail on a cancelled timer ("timer is canceled")
         graph = dict(self.get_topic_names_and_types())
         for topic in self._requested:
             if topic in self._subscriptions_by_topic or topic in self._skipped \
@@ -367,7 +369,6 @@ class Recorder(Node):
         with self._finish_lock:
             if not self._finished:
                 self._finished = True
-                self._discovery.cancel()
                 self._queue.put(_STOP)
                 self._writer.join()
                 counts = self.message_counts()
