@@ -53,8 +53,8 @@ larynx:
 muscle:
   reflex_delay_s: 0.015           # paper eq. (1), d
   mu_s: 0.07                      # paper eq. (1), velocity sensitivity of the threshold
-  c_per_m: 112.0                  # eq. (2) form parameter: 0.112 /mm (Payan-Perrier lineage,
-                                  # see ../shared/design/MODEL.md; Laboissiere et al. 1996)
+  c_per_m: 112.0                  # eq. (2) form parameter: 0.112 /mm (Payan-Perrier lineage;
+                                  # Laboissiere et al. 1996; not given in the paper)
   force_filter_tau_s: 0.015       # paper Sec. I C: critically damped 2nd order, 15 ms
   # Tissue viscosity along each macro-fibre, in parallel with the muscle: b = eta c rho (N s/m),
   # i.e. eta (s) times the fibre's reflex stiffness at threshold, rho c (eq. 2 at A = 0+); it

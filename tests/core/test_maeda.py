@@ -17,11 +17,9 @@ from vocaltract.io import maeda_convert
 CM = 0.01
 TEK_PER_M = 188.679245 * 100.0
 
-#: The original pb1_spec.dat, where this machine has it: VOCALTRACT_MAEDA_SOURCE, else the
-#: development machines' copy beside the checkout (the one data/maeda_pb/ was converted from).
-ORIGINAL = Path(os.environ.get("VOCALTRACT_MAEDA_SOURCE")
-                or Path(__file__).resolve().parents[2].parent / "shared" / "data" / "maeda_pb"
-                / "pb1_spec.dat")
+#: The original pb1_spec.dat, where this machine has it: VOCALTRACT_MAEDA_SOURCE (the
+#: repository holds only its conversion, data/maeda_pb/).
+ORIGINAL = Path(os.environ.get("VOCALTRACT_MAEDA_SOURCE", "pb1_spec.dat (not given)"))
 needs_original = pytest.mark.skipif(
     not ORIGINAL.is_file(), reason=f"Maeda's original pb1_spec.dat is not on this machine "
     f"({ORIGINAL}; set VOCALTRACT_MAEDA_SOURCE): the committed conversion cannot be compared "
