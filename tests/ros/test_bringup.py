@@ -18,11 +18,14 @@ import rclpy
 from rclpy.context import Context
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
+from ros_helpers import TIMEOUT, wait_for
+from std_srvs.srv import Trigger
 from test_simulator import make_test_basis
 from vocaltract.io.bag import bag_is_complete
 from vocaltract.physics.model import Model
 from vocaltract_ros import bringup
 from vocaltract_ros.commander import Commander
+from vocaltract_ros.spin import NodeExecutors
 
 ROOT = Path(__file__).resolve().parents[2]
 PERIOD_NS = 5_000_000  # 200 Hz
@@ -233,3 +236,39 @@ def test_simulator_without_its_data_says_where_it_looked(executable, processes, 
     process = processes([executable('simulator')], env=env)
     line = _fails_with(process, str(tmp_path / 'nowhere'), 'VOCALTRACT_DATA_DIR')
     assert line.startswith('simulator: error: ')
+
+
+def test_a_blocked_callback_holds_up_only_its_own_node(ros_context, namespace):
+    """Bringup's executors (NodeExecutors): while one node's callback blocks, another node's
+    service is still answered (one shared single-threaded executor would wait)."""
+    executors = NodeExecutors(context=ros_context, name='test')
+    slow, fast, caller = (rclpy.create_node(name, namespace=namespace, context=ros_context)
+                          for name in ('slow', 'fast', 'caller'))
+    entered, release = threading.Event(), threading.Event()
+
+    def block():
+        entered.set()
+        release.wait(TIMEOUT)
+
+    def answer(request, response):
+        response.success = True
+        return response
+
+    slow.create_timer(0.01, block)
+    fast.create_service(Trigger, 'ping', answer)
+    client = caller.create_client(Trigger, 'ping')
+    for node in (slow, fast, caller):
+        executors.add_node(node)
+    try:
+        executors.start()
+        assert entered.wait(TIMEOUT), 'the slow timer never ran'
+        assert client.wait_for_service(timeout_sec=TIMEOUT)
+        future = client.call_async(Trigger.Request())
+        wait_for(future.done, what='the answer while the other node blocks')
+        assert future.result().success and not release.is_set()
+        assert executors.is_alive()
+    finally:
+        release.set()
+        executors.stop()
+        for node in (slow, fast, caller):
+            node.destroy_node()

@@ -1,6 +1,7 @@
 """The fitter node: FitFrame answers, malformed requests, concurrent clients, the live
 stream (observed_frame -> fitted_frame) and the bridge that drives the simulator with it."""
 
+import signal
 import threading
 import time
 
@@ -12,7 +13,7 @@ from vocaltract.inversion import corpus as corpus_module
 from vocaltract.physics import maeda
 from vocaltract.inversion.fit import Observation
 from vocaltract.physics.model import Model
-from vocaltract_msgs.msg import FittedFrame, MeshState, MuscleState, ObservedFrame
+from vocaltract_msgs.msg import FittedFrame, Lambda, MeshState, MuscleState, ObservedFrame
 from vocaltract_msgs.srv import FitFrame
 from vocaltract_ros.fit_bridge import FitToLambda
 from vocaltract_ros.fitter import Fitter
@@ -293,3 +294,26 @@ def test_fitted_lambdas_drive_the_simulator(make_node, namespace, model):
 
 def _seconds(stamp):
     return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def test_fit_to_lambda_executable_forwards_and_exits_cleanly(executable, make_node, namespace,
+                                                             processes, model):
+    """The installed ``fit_to_lambda`` forwards a usable fit as a Lambda message (its lambdas,
+    in the model's fibre order) and exits 0 on SIGINT."""
+    probe = make_node(namespace=namespace)
+    forwarded = Collector(probe, Lambda, 'lambda')
+    publisher = probe.create_publisher(FittedFrame, 'fitted_frame', 10)
+    process = processes([executable('fit_to_lambda'), '--ros-args',
+                         '-r', f'__ns:={namespace}'])
+    wait_for_subscribers([publisher], timeout=60)
+    wait_for(lambda: probe.count_publishers(f'{namespace}/lambda') >= 1, timeout=60,
+             what='the bridge\'s lambda publisher')
+    lam = model.rest_lengths()
+    publisher.publish(FittedFrame(success=True, status='optimal',
+                                  fibre_names=list(model.fibre_names),
+                                  lambda_m=[float(v) for v in lam]))
+    message = forwarded.wait(1, timeout=30)[0]
+    assert list(message.fibre_names) == list(model.fibre_names)
+    np.testing.assert_allclose(message.lambda_m, lam)
+    process.send_signal(signal.SIGINT)
+    assert process.wait(timeout=30) == 0

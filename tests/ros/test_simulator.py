@@ -189,6 +189,12 @@ def test_lambda_message_sets_muscle_lambda(make_node, namespace, model):
     publisher.publish(_lambda_msg(model.fibre_names[::-1], target[::-1]))
     wait_for(lambda: np.allclose(muscles.messages[-1].lambda_m, target), what='new lambda')
     assert sim.statistics()['lambda_accepted'] == 1
+    # Its delay inside the node: one per held input, from its arrival to a later publish.
+    wait_for(lambda: sim.input_delays_s().size == 1, what='the input delay')
+    publisher.publish(_lambda_msg(model.fibre_names, rest * 0.96))
+    wait_for(lambda: sim.input_delays_s().size == 2, what='the second input delay')
+    assert sim.statistics()['lambda_accepted'] == 2
+    assert np.all(sim.input_delays_s() > 0.0)
 
 
 def test_invalid_lambda_is_rejected(make_node, namespace, model):

@@ -1,14 +1,17 @@
 """Benchmark of the node pipeline: simulator (+ recorder) as composed by bringup.
 
 Everything runs in this process, as in ``bringup``, in a ROS domain of its own (random
-unless ``--domain-id`` or ``ROS_DOMAIN_ID``) (one context, a MultiThreadedExecutor);
+unless ``--domain-id`` or ``ROS_DOMAIN_ID``) (one context, an executor per node);
 the simulator's parameters come from ``config/simulator.yaml`` unless changed below.
 
 (a) Paced at real_time_factor 1.0 for ``--duration-s`` (default 10 s) of simulation,
     publishing at 200 Hz, with the recorder recording every topic into a bag (temporary
-    unless ``--output``). A probe node changes the input every ``--input-period-s`` of wall
-    time (Commands through the command basis when it is available, else raw Lambda; say
-    ``--input`` to choose) and subscribes to ``muscle_state``. Reported:
+    unless ``--output``). A probe node changes the input (Commands through the command
+    basis when it is available, else raw Lambda; say ``--input`` to choose) at intervals of
+    wall time drawn uniformly from 0.5-1.5 x ``--input-period-s``, so that its arrival falls
+    evenly over the chunk grid (a period that is a multiple of the publish period measured
+    one phase of the zero-order hold: a latency that moved by 8 ms from run to run), and
+    subscribes to ``muscle_state``. Reported:
 
     - step-deadline misses: chunks (one publish period of steps) whose state was ready
       after its wall-clock due time, as a percentage of the paced chunks, from the
@@ -23,7 +26,10 @@ the simulator's parameters come from ``config/simulator.yaml`` unless changed be
       ends at its stamp) equals the lambda of that input (``CommandBasis.to_lambda`` of the
       commands, or the raw lambda), p50 / p99 / max. It includes the zero-order hold (the
       input applies from the next chunk), the chunk's integration, the pacing wait and
-      both transports.
+      both transports; beside it the part inside the simulator, from the input's arrival
+      at its callback to the end of publishing the first state that applies it (the
+      simulator's ``input_delays_s``, ``input_delay_p50_ms`` / ``_p99_ms`` in its
+      diagnostics), p50 / p99.
 
 (b) Free run (real_time_factor 0, no recorder) for ``--free-run-s`` of wall time each:
     publishing at 200 Hz and at every step (1000 Hz), then at 200 Hz again with Python's
@@ -56,7 +62,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
@@ -68,7 +73,7 @@ from vocaltract.physics.model import Model
 from vocaltract_msgs.msg import Commands, Lambda, MuscleState
 from vocaltract_ros import bringup, topics
 from vocaltract_ros.recorder_process import RecorderProcess
-from vocaltract_ros.spin import init, report_failure, SpinThread
+from vocaltract_ros.spin import init, NodeExecutors, report_failure
 
 #: Targets (issue 19): free run publishing at 200 Hz at least this real-time factor and
 #: this fraction of the core alone; paced at 1.0 with the recorder, at most this percentage
@@ -82,6 +87,10 @@ TARGET_INPUT_P99_MS = 10.0
 #: Input values the probe alternates between: jaw_rotation [SD] or lambda / rest [1].
 COMMAND_VALUES = (1.0, -1.0)
 LAMBDA_RATIOS = (0.97, 0.985)
+#: The probe's intervals are drawn uniformly from this range x --input-period-s [1], from a
+#: generator with this seed.
+PROBE_INTERVAL_RANGE = (0.5, 1.5)
+PROBE_SEED = 19
 #: Two lambdas are the same input if they agree to this [m].
 MATCH_ATOL_M = 1e-12
 #: Publish rates of the free runs [Hz].
@@ -97,7 +106,8 @@ SEPARATE_START_S = 180.0
 
 
 class Probe(Node):
-    """Changes the simulator's input on a wall-clock timer; times its echo in MuscleState."""
+    """Changes the simulator's input at random wall-clock intervals; times its echo in
+    MuscleState."""
 
     def __init__(self, kind, basis, rest_lengths, fibre_names, period_s, context=None):
         super().__init__('bench_pipeline_probe', context=context)
@@ -116,6 +126,8 @@ class Probe(Node):
         self._publisher = self.create_publisher(msg_type, topic, 10)
         self._subscription = self.create_subscription(MuscleState, topics.MUSCLE_STATE,
                                                       self._on_muscles, 100)
+        self._period_s = period_s
+        self._rng = np.random.default_rng(PROBE_SEED)
         self._timer = self.create_timer(period_s, self._tick,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.running = False
@@ -133,6 +145,9 @@ class Probe(Node):
         return Lambda(fibre_names=self._names, lambda_m=lam.tolist()), lam
 
     def _tick(self):
+        # the next interval (rcl applies a new period from the call after the next)
+        self._timer.timer_period_ns = round(
+            self._rng.uniform(*PROBE_INTERVAL_RANGE) * self._period_s * 1e9)
         if not self.running:
             return
         msg, lam = self._next()
@@ -237,6 +252,7 @@ def paced_run(args, context, model, recorder_in_process=False):
         composed.run(threading.Event())
         probe.running = False
         lateness = sim.lateness_s()
+        delays = sim.input_delays_s()
         summary = composed.finish()
     finally:
         composed.destroy()
@@ -251,7 +267,9 @@ def paced_run(args, context, model, recorder_in_process=False):
                         'p99': float(np.percentile(late_ms, 99)),
                         'max': float(late_ms.max())} if late_ms.size else None,
         'step_compute_mean_us': stats['compute_s'] / max(stats['steps'], 1) * 1e6,
-        'publish_mean_us': stats['publish_s'] / max(stats['publishes'], 1) * 1e6}
+        'publish_mean_us': stats['publish_s'] / max(stats['publishes'], 1) * 1e6,
+        'input_delay_ms': {k: v for k, v in _percentiles(list(delays)).items()
+                           if k in ('p50_ms', 'p99_ms')}}
     try:
         return _paced_figures('bringup, recorder ' + ('composed' if recorder_in_process else
                                                       'in a child process'),
@@ -302,6 +320,7 @@ def _paced_figures(variant, timing, publishes, bag, probe, bag_complete, args, m
                                        for v in lost.values())),
         'input': probe.kind,
         'input_latency': _percentiles(probe.latencies),
+        'input_delay_in_simulator': timing['input_delay_ms'],
         'inputs_published': probe.published,
         'inputs_not_seen': probe.unmatched,
         'bag_complete': bag_complete,
@@ -337,11 +356,10 @@ def separate_run(args, context, model):
     diagnostics = []
     node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
                              lambda m: diagnostics.append(m), 10)
-    executor = MultiThreadedExecutor(num_threads=2, context=context)
-    executor.add_node(node)
-    executor.add_node(probe)
-    spin = SpinThread(executor, name='bench_pipeline_separate')
-    spin.start()
+    executors = NodeExecutors(context=context, name='bench_pipeline_separate')
+    executors.add_node(node)
+    executors.add_node(probe)
+    executors.start()
 
     clients = {}
 
@@ -361,9 +379,13 @@ def separate_run(args, context, model):
     try:
         deadline = time.monotonic() + SEPARATE_START_S
         # the simulator's state topics exist (its model is built), the recorder has
-        # subscribed to them on its side, and both listen to the probe
+        # subscribed to them on its side, both listen to the probe, and the simulator's
+        # writers have matched the recorder's readers (the first 0.5 s of the run was lost
+        # when the simulator started before)
         while not (all(node.count_publishers(t) for t in bringup.STATE_TOPICS) and
-                   call('/recorder/ready') and probe._publisher.get_subscription_count() >= 2):
+                   call('/recorder/ready') and probe._publisher.get_subscription_count() >= 2
+                   and diagnostics and
+                   int(values(diagnostics[-1])['state_subscriptions_matched']) >= 1):
             if time.monotonic() > deadline or recorder.error:
                 raise RuntimeError(f'the recorder did not get ready: {recorder.error}')
             time.sleep(0.05)
@@ -390,7 +412,7 @@ def separate_run(args, context, model):
         complete = recorder.finish()
         simulator.send_signal(signal.SIGINT)
         simulator.wait(timeout=30)
-        spin.stop()
+        executors.stop()
         node.destroy_node()
         probe.destroy_node()
     timing = {
@@ -401,7 +423,9 @@ def separate_run(args, context, model):
                         'p99': float(v['lateness_p99_ms']),
                         'max': float(v['lateness_max_ms'])},
         'step_compute_mean_us': float(v['step_time_mean_us']),
-        'publish_mean_us': float(v['publish_time_mean_us'])}
+        'publish_mean_us': float(v['publish_time_mean_us']),
+        'input_delay_ms': {'p50_ms': float(v['input_delay_p50_ms'] or 'nan'),
+                           'p99_ms': float(v['input_delay_p99_ms'] or 'nan')}}
     try:
         return _paced_figures('separate processes (simulator, recorder)', timing,
                               int(v['publishes']), bag, probe, complete, args, model,
@@ -514,6 +538,10 @@ def _report_paced(a):
         lines.append(f'  {a["input"]} -> muscle_state echo latency ({lat["count"]} inputs): '
                      f'p50 {lat["p50_ms"]:.1f} ms, p99 {lat["p99_ms"]:.1f} ms, max '
                      f'{lat["max_ms"]:.1f} ms; not seen: {a["inputs_not_seen"]}')
+        inside = a['input_delay_in_simulator']
+        lines.append(f'    of which in the simulator (arrival at its callback to the end of '
+                     f'publishing): p50 {inside["p50_ms"]:.1f} ms, p99 {inside["p99_ms"]:.1f} '
+                     f'ms; the rest is the transports and the probe\'s callbacks')
     else:
         lines.append('  no input latency measured')
     return lines

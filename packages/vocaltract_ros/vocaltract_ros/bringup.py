@@ -1,6 +1,10 @@
 """Bringup: simulator, commander, fitter and recorder from one command (no ``ros2 launch``).
 
-The simulator, commander and fitter share one rclpy context and a MultiThreadedExecutor;
+The simulator, commander and fitter share one rclpy context, each node spinning in an
+executor and a thread of its own (:class:`vocaltract_ros.spin.NodeExecutors`), and the
+heap made at start is frozen (:func:`vocaltract_ros.spin.freeze_heap`): in one shared
+executor the simulator's input waited for the other nodes' callbacks, and a full garbage
+collection of the start-up objects held the interpreter lock for 70-300 ms;
 the recorder runs as a child process (:mod:`vocaltract_ros.recorder_process`: composed, its
 callbacks and writer share the interpreter lock and garbage collector with the simulation
 and make chunks late; ``--recorder-in-process`` composes it anyway). Their parameters come from
@@ -55,7 +59,6 @@ import time
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
@@ -63,7 +66,7 @@ from std_srvs.srv import Trigger
 from vocaltract.errors import VocalTractError
 from vocaltract_ros import share, topics
 from vocaltract_ros.recorder_process import RecorderProcess
-from vocaltract_ros.spin import init, report_failure, SpinThread
+from vocaltract_ros.spin import freeze_heap, init, NodeExecutors, report_failure
 import yaml
 
 #: Parameter files read from the config folder, in this order (missing ones are skipped,
@@ -81,8 +84,9 @@ DEFAULT_RECORD_WAIT_S = 10.0
 #: Python thread switch interval in the composed process [s] (CPython's default is 5 ms:
 #: the simulation thread would wait that long for the GIL behind a busy executor thread).
 SWITCH_INTERVAL_S = 0.0005
-#: Executor threads [1].
-EXECUTOR_THREADS = 4
+#: Executor threads of the fitter (its service, its stream and its diagnostics have callback
+#: groups of their own: a fit requested through the service does not hold up the stream).
+FITTER_THREADS = 3
 #: Period of the main thread's checks (signals, duration, recorder errors) [s].
 POLL_S = 0.02
 #: Topics that must be subscribed by the recorder before the simulation starts.
@@ -231,8 +235,7 @@ class Bringup:
         self.simulator = self.commander = self.recorder = self.fitter = None
         self.bridge = None
         self._ready_client = None
-        self._executor = MultiThreadedExecutor(num_threads=EXECUTOR_THREADS, context=context)
-        self._thread = None
+        self._executors = NodeExecutors(context=context, name='bringup')
         kwargs = {} if context is None else {'context': context}
         if options.require_commands and not any('basis_file' in a for a in sys.argv):
             # Fail before the model is built (a minute of numba compilation on a cold cache);
@@ -271,7 +274,7 @@ class Bringup:
                     self.simulator.get_logger().warning(
                         'vocaltract_ros.fitter is not installed: running without the fitter')
                 else:
-                    self.fitter = self._add(fitter(**kwargs))
+                    self.fitter = self._add(fitter(**kwargs), threads=FITTER_THREADS)
                     if getattr(options, 'fit_to_lambda', False):
                         from .fit_bridge import FitToLambda
                         self.bridge = self._add(FitToLambda(**kwargs))
@@ -286,15 +289,15 @@ class Bringup:
             self.destroy()
             raise BringupError(str(err)) from err
 
-    def _add(self, node):
+    def _add(self, node, threads=1):
         self.nodes.append(node)
-        self._executor.add_node(node)
+        self._executors.add_node(node, threads)
         return node
 
     def start(self):
-        """Spin the executor in a thread; start the simulation once the recorder listens."""
-        self._thread = SpinThread(self._executor, name='bringup_executor')
-        self._thread.start()
+        """Spin the nodes' executors; start the simulation once the recorder listens."""
+        freeze_heap()
+        self._executors.start()
         if self.recorder is not None:
             deadline = time.monotonic() + self.options.record_wait_s
             # Matched (DDS, seen by the publishers) and, in process, on the recorder's list.
@@ -348,8 +351,8 @@ class Bringup:
                 return f'{end_ns * 1e-9:g} s of simulation time'
             if self.recorder is not None and self.recorder.error:
                 return f'recorder error: {self.recorder.error}'
-            if not self._thread.is_alive():
-                return 'the executor stopped'
+            if not self._executors.is_alive():
+                return 'an executor stopped'
             stop_event.wait(POLL_S)
         return 'signal'
 
@@ -401,11 +404,8 @@ class Bringup:
             time.sleep(POLL_S)
 
     def destroy(self):
-        """Shut the executor down and destroy the nodes (the recorder finishes its bag)."""
-        if self._thread is not None:
-            self._thread.stop()
-        else:
-            self._executor.shutdown(timeout_sec=10)
+        """Shut the executors down and destroy the nodes (the recorder finishes its bag)."""
+        self._executors.stop()
         for node in reversed(self.nodes):
             node.destroy_node()
         self.nodes = []

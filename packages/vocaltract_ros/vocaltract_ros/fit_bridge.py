@@ -90,7 +90,7 @@ class FitToLambda(Node):
 
 def main(args=None):
     """Run the bridge until SIGINT/SIGTERM; returns the exit status (1: cannot start)."""
-    return spin_node(FitToLambda, BridgeError, args)
+    return spin_node(FitToLambda, args)
 
 
 if __name__ == '__main__':

@@ -47,7 +47,7 @@ from std_srvs.srv import Trigger
 from vocaltract.io.bag import BagError, BagWriter, COMPRESSIONS, DEFAULT_CHUNK_SIZE, qos_dict
 from vocaltract.errors import VocalTractError
 from vocaltract_ros.msg_definitions import full_definition, message_class, MessageTypeError
-from vocaltract_ros.spin import init, report_failure
+from vocaltract_ros.spin import freeze_heap, init, report_failure
 from vocaltract_ros.topics import ALL_TOPICS
 
 #: Largest accepted chunk size [bytes].
@@ -423,6 +423,7 @@ def main(args=None):
         executor = EventsExecutor()
         recorder = Recorder()
         executor.add_node(recorder)
+        freeze_heap()
         # spin_once in a loop, not spin(): in rclpy 7.1.6 EventsExecutor.spin() busy-loops and
         # never runs timers. The loop also ends the recording after a write error.
         while not stop.is_set() and rclpy.ok() and not recorder.error:

@@ -6,12 +6,14 @@ parameter the node refuses, an unwritable bag folder. The line names the file or
 and, where there is one, what to do about it.
 """
 
+import gc
 import sys
 import threading
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.task import Future
 from vocaltract.errors import VocalTractError
 
@@ -80,6 +82,73 @@ class SpinThread:
         self.executor.shutdown(timeout_sec=timeout_s)
 
 
+def freeze_heap() -> None:
+    """Collect, then move every object made so far out of reach of the cyclic garbage
+    collector (``gc.freeze``): the model, numba's and casadi's objects, the messages' types.
+
+    A full (generation 2) collection walks every tracked object while it holds the
+    interpreter lock; in the composed bringup (about 160,000 objects after start) one took
+    70-300 ms and made the simulation's chunks that much late, in a separate simulator
+    process less. After the freeze it walks only what was made since. Call it once a
+    process has built its nodes, before their work starts."""
+    gc.collect()
+    gc.freeze()
+
+
+class NodeExecutors:
+    """An executor per node, each spinning in its own thread (SpinThread).
+
+    Composed nodes that share one executor wait for each other: at each wake-up an rclpy
+    executor rebuilds, in Python and under the interpreter lock, its wait set over every
+    entity of every node it holds (each node has its parameter services besides its own),
+    and a MultiThreadedExecutor hands each callback to a worker pool. Measured in the paced
+    bringup with the fitter composed (``bench_pipeline``): a Commands message took 2.5 ms
+    at the median and 7.6 ms at the 99th percentile from the probe to the simulator's
+    callback with one 4-thread MultiThreadedExecutor, 1.0 / 1.6 ms with an executor per
+    node. A slow callback (a fit, a reset that waits for the simulation) then holds up
+    only its own node.
+
+    Parameters
+    ----------
+    context : rclpy.context.Context, optional
+    name : str
+        Prefix of the threads' names.
+    """
+
+    def __init__(self, context=None, name='executor'):
+        self._context, self._name = context, name
+        self._spins = []
+        self._started = False
+
+    def add_node(self, node, threads=1):
+        """Give ``node`` an executor of its own (spinning at once if already started): a
+        SingleThreadedExecutor, or with ``threads`` > 1 a MultiThreadedExecutor for a node
+        whose callback groups run concurrently."""
+        executor = SingleThreadedExecutor(context=self._context) if threads == 1 else \
+            MultiThreadedExecutor(num_threads=threads, context=self._context)
+        executor.add_node(node)
+        spin = SpinThread(executor, name=f'{self._name}:{node.get_name()}')
+        self._spins.append(spin)
+        if self._started:
+            spin.start()
+
+    def start(self):
+        self._started = True
+        for spin in self._spins:
+            spin.start()
+
+    def is_alive(self):
+        """Every executor is still spinning."""
+        return all(spin.is_alive() for spin in self._spins)
+
+    def stop(self, timeout_s=10.0):
+        """End every spin and shut the executors down (SpinThread.stop); nodes are to be
+        destroyed after that."""
+        for spin in self._spins:
+            spin.stop(timeout_s)
+        self._spins = []
+
+
 def spin_node(factory, args=None) -> int:
     """Build the node with ``factory()`` and spin it; returns the process exit status.
 
@@ -91,6 +160,7 @@ def spin_node(factory, args=None) -> int:
     try:
         init(args=args)
         node = factory()
+        freeze_heap()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

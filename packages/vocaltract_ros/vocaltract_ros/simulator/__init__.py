@@ -17,7 +17,7 @@ stamped with the simulation time at the end of the chunk:
 Inputs (both held between messages: a zero-order hold, applied from the start of the next
 chunk, i.e. on the step grid; the message stamp is not used, except with
 ``command_timing:=stamp``, below). Paced, a chunk reads its input as late as it can still be
-ready on time (``loop.LEAD_FACTOR`` x its recent compute time plus a margin before it is due,
+ready on time (the 99th percentile of its recent compute times plus a margin before it is due,
 ``input_lead_ms`` in ``diagnostics``), so a message is in the state published at most one
 publish period plus that lead after it arrives:
 

@@ -71,6 +71,7 @@ class Inputs:
         self.last_stamp_ns = None       # latest stamp received (command_timing stamp)
         self.raw_lambda = None          # last accepted Lambda message
         self.raw_wall = 0.0             # its arrival [s, time.monotonic]
+        self.arrival = None             # arrival of the newest held input no chunk has taken
 
     # -- validation (no lock) -----------------------------------------------------------
 
@@ -125,7 +126,7 @@ class Inputs:
     def hold_lambda(self, lam):
         """A raw lambda takes over (called under the lock)."""
         self.raw_lambda = lam
-        self.raw_wall = time.monotonic()
+        self.raw_wall = self.arrival = time.monotonic()
 
     def hold_commands(self, lam, stamp_ns):
         """The lambda of a Commands message: held, or queued from ``stamp_ns`` with
@@ -136,6 +137,13 @@ class Inputs:
             self.lock.notify_all()
         else:
             self.commands_lambda = lam
+            self.arrival = time.monotonic()
+
+    def take_arrival(self):
+        """When the newest held input not yet taken by a chunk arrived [s, time.monotonic],
+        or None; the next chunk takes it (under the lock)."""
+        arrival, self.arrival = self.arrival, None
+        return arrival
 
     def select(self):
         """(lambda, source) for the next chunk (under the lock)."""
@@ -155,6 +163,7 @@ class Inputs:
         self.queue.clear()
         self.last_stamp_ns = None
         self.raw_lambda = None
+        self.arrival = None
 
     def commands_missing(self, last_start_ns):
         """Whether the chunk whose last step starts at ``last_start_ns`` still lacks its

@@ -26,16 +26,19 @@ from vocaltract_ros.simulator.inputs import SOURCE_COMMANDS, SOURCE_LAMBDA, SOUR
 #: catching up [s of wall time].
 MAX_LAG_S = 0.25
 #: Paced, a chunk's input is read this long before the chunk is due [s of wall time]:
-#: LEAD_FACTOR x the 95th percentile of the last LEAD_WINDOW chunks' compute times plus
-#: LEAD_MARGIN_S (the hand-off to the publisher thread, the sleep's wake-up), at most one
-#: period (which it is until LEAD_WINDOW_MIN chunks have been timed). Reading the input late
-#: instead of right after the previous publish shortens the input's latency from 1-2 publish
-#: periods to 0-1 period plus the lead.
-LEAD_FACTOR = 1.5
-LEAD_MARGIN_S = 0.001
+#: the LEAD_PERCENTILE of the last LEAD_WINDOW chunks' compute times plus LEAD_MARGIN_S
+#: (the sleep's wake-up), at most one period (which it is until LEAD_WINDOW_MIN chunks
+#: have been timed). Reading the input late instead of right after the previous publish
+#: shortens the input's latency from 1-2 publish periods to 0-1 period plus the lead. Paced
+#: bringup (bench_pipeline): 1.5 x the 95th percentile + 1 ms gave a lead of 2.5-2.8 ms and
+#: chunks ready 2 ms early at the median; this rule about 1.9 ms, 1 % of the chunks late by
+#: under a millisecond.
+LEAD_PERCENTILE = 99
+LEAD_MARGIN_S = 0.0005
 LEAD_WINDOW = 200
 LEAD_WINDOW_MIN = 20
-#: Paced chunks whose lateness is kept (``lateness_s``).
+#: Paced chunks whose lateness is kept (``lateness_s``), inputs whose delay is kept
+#: (``input_delays_s``).
 LATENESS_HISTORY = 100_000
 #: Longest wait of a reset request for the loop to take it [s].
 RESET_TIMEOUT_S = 5.0
@@ -102,6 +105,7 @@ class SimulationLoop:
         self._source = SOURCE_START
         self._stats = dict.fromkeys(COUNTERS, 0)
         self._lateness = collections.deque(maxlen=LATENESS_HISTORY)
+        self._input_delays = collections.deque(maxlen=LATENESS_HISTORY)
         self._computes = collections.deque(maxlen=LEAD_WINDOW)
         self._lead_s = None   # None: one period
         self._timed = 0
@@ -196,6 +200,14 @@ class SimulationLoop:
         with self.lock:
             return np.array(self._lateness)
 
+    def input_delays_s(self):
+        """Wall time from the arrival of each recent held input (a Commands or Lambda
+        message accepted by its callback) to the end of publishing the first state that
+        applies it [s]: the zero-order hold, the input lead, the chunk's integration, the
+        pacing wait and the publishing, without the transports."""
+        with self.lock:
+            return np.array(self._input_delays)
+
     # -- the thread ---------------------------------------------------------------------
 
     def _run(self):
@@ -226,8 +238,9 @@ class SimulationLoop:
                 throttle_duration_sec=5.0)
 
     def _next_input(self, sim_ns, started, dt_ns):
-        """Under the lock: (reset, target, lambda, lambda per step or None, source, rtf) of
-        the next chunk, after any pause; None when stopping."""
+        """Under the lock: (reset, target, lambda, lambda per step or None, source, rtf,
+        arrival of its input or None) of the next chunk, after any pause; None when
+        stopping."""
         steps, inputs = self._steps, self._inputs
         while self._paused and not self._stop and self._reset_requested == self._resets_done:
             self.lock.wait()
@@ -253,7 +266,8 @@ class SimulationLoop:
                     lam_steps[j:] = lam_j
                 lam = lam_steps[-1]
             inputs.commands_lambda = changes[-1][1]
-        return reset, target, lam, lam_steps, source, self.real_time_factor
+        return (reset, target, lam, lam_steps, source, self.real_time_factor,
+                inputs.take_arrival())
 
     def _loop(self):
         model, steps = self._model, self._steps
@@ -272,7 +286,7 @@ class SimulationLoop:
                 nxt = self._next_input(sim_ns, started, dt_ns)
             if nxt is None:
                 return
-            reset, target, lam, lam_steps, source, rtf = nxt
+            reset, target, lam, lam_steps, source, rtf, arrival = nxt
             if source != self._source:
                 self._log.info(f'input: {source}' + (
                     f' (no lambda message for {self._inputs.lambda_timeout_s:g} s)'
@@ -331,7 +345,8 @@ class SimulationLoop:
             else:
                 anchor = None
             publish_count += 1
-            self._published(state, lam, sim_ns, markers=publish_count % self._per_marker == 0)
+            self._published(state, lam, sim_ns, markers=publish_count % self._per_marker == 0,
+                            arrival=arrival)
 
     def _wait_to_read_input(self, anchor, end_ns):
         """Paced: sleep until the input lead before the due time of the chunk that ends at
@@ -350,21 +365,22 @@ class SimulationLoop:
                                    self.real_time_factor != rtf, timeout=wait)
 
     def _time_compute(self, compute, period_sim_s):
-        """Keep a chunk's compute time [s] and renew the input lead (LEAD_FACTOR)."""
+        """Keep a chunk's compute time [s] and renew the input lead (LEAD_PERCENTILE)."""
         computes = self._computes
         computes.append(compute)
         self._timed += 1
         if self._timed >= LEAD_WINDOW_MIN and self._timed % LEAD_WINDOW_MIN == 0:
             rtf = self.real_time_factor
             period = period_sim_s / rtf if rtf > 0.0 else period_sim_s
-            lead = LEAD_FACTOR * float(np.percentile(computes, 95)) + LEAD_MARGIN_S
+            lead = float(np.percentile(computes, LEAD_PERCENTILE)) + LEAD_MARGIN_S
             with self.lock:
                 self._lead_s = min(lead, period)
 
-    def _published(self, state, lam, sim_ns, markers, wait=False):
+    def _published(self, state, lam, sim_ns, markers, wait=False, arrival=None):
         """Queue a state for the publisher thread (waiting while the queue is full); with
-        ``wait``, return once it is published."""
-        item = (state, np.array(lam, float), sim_ns, markers)
+        ``wait``, return once it is published. ``arrival``: when the input it applies first
+        arrived [s, time.monotonic], or None."""
+        item = (state, np.array(lam, float), sim_ns, markers, arrival)
         start = time.perf_counter()
         while True:
             if not self._publisher.is_alive():
@@ -387,10 +403,12 @@ class SimulationLoop:
 
     def _publish_queued(self):
         while (item := self._outbox.get()) is not None:
-            state, lam, sim_ns, markers = item
+            state, lam, sim_ns, markers, arrival = item
             start = time.perf_counter()
             self._publish(state, lam, sim_ns, markers)
             with self.lock:
+                if arrival is not None:
+                    self._input_delays.append(time.monotonic() - arrival)
                 self._sim_ns = sim_ns
                 self._published_count += 1
                 self._stats['publishes'] += 1

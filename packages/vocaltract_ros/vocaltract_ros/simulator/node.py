@@ -457,6 +457,10 @@ class Simulator(Node):
             self._pub_clock, self._pub_articulators, self._pub_mesh, self._pub_muscles,
             self._pub_markers))
 
+    def input_delays_s(self):
+        """See :meth:`SimulationLoop.input_delays_s` [s]."""
+        return self._loop.input_delays_s()
+
     def lateness_s(self):
         """Wall time by which each recent paced chunk was ready after its due time [s];
         negative = early (it then waited)."""
@@ -507,6 +511,7 @@ class Simulator(Node):
         model = self._model
         publish_us = stats['publish_s'] / max(stats['publishes'], 1) * 1e6
         late_ms = self._loop.lateness_s() * 1e3
+        delay_ms = self._loop.input_delays_s() * 1e3
         period_ms = self._steps * model.dt * 1e3
         values = {
             'simulation_time_s': f'{sim_ns * 1e-9:.3f}',
@@ -530,7 +535,13 @@ class Simulator(Node):
             'lateness_p50_ms': f'{np.percentile(late_ms, 50):.3f}' if late_ms.size else '',
             'lateness_p99_ms': f'{np.percentile(late_ms, 99):.3f}' if late_ms.size else '',
             'lateness_max_ms': f'{late_ms.max():.3f}' if late_ms.size else '',
+            # arrival of an input to the end of publishing the first state applying it
+            'input_delay_p50_ms': f'{np.percentile(delay_ms, 50):.3f}' if delay_ms.size else '',
+            'input_delay_p99_ms': f'{np.percentile(delay_ms, 99):.3f}' if delay_ms.size else '',
             'input_source': self._loop.source,
+            # subscriptions matched by the writer of each state topic (the fewest): a
+            # message published before a reader is matched does not reach it
+            'state_subscriptions_matched': str(self.state_subscriptions_matched()),
             'command_basis': self._basis_source if self._basis is not None else 'unavailable',
             'lambda_timeout_s': f'{self._inputs.lambda_timeout_s:g}',
             'commands_accepted': str(stats['commands_accepted']),
