@@ -10,7 +10,9 @@ follow their bone, ``x = [x_t, x_j(q_j), x_h(q_h)]``. With ``J = dx/dQ`` (A6),
 
 where ``C Qdot = J^T M_t (Jdot Qdot) + m_j J_G^T (J_G-dot q_j-dot)`` (the Christoffel
 form of A7 for a kinetic energy made of point masses and rigid bodies), ``G = -dV/dQ``
-holds gravity, tongue elasticity and its Rayleigh damping, ``J_l = dl/dQ`` maps fibre
+holds gravity, tongue elasticity and its Rayleigh damping (and, in an ablation only, a spring
+holding the hyoid at its rest pose: ``hyoid.hold_stiffness_*``, not in the paper, whose hyoid
+is free; see :func:`hyoid_hold_forces`), ``J_l = dl/dQ`` maps fibre
 tensions ``f_m`` (pulling, so they enter with a minus sign) and ``f_c`` are the palate
 contact forces. ``f_m`` is the muscle of :mod:`vocaltract.physics.muscles` plus, in parallel, the
 fibre viscosity ``b ldot`` (``b = eta c rho``, ``muscle.viscosity_time_s``): not in the paper,
@@ -46,6 +48,8 @@ Kernel = namedtuple("Kernel", [
     "c0", "e_occ", "n_occ", "a1", "a2", "r_com", "m_jaw", "i_jaw_com",
     # hyoid and larynx
     "g0", "m_hyoid", "i_hyoid", "x_larynx", "m_larynx", "gravity",
+    # the hyoid held (an ablation): spring stiffnesses (3,) on q_h - [G0, 0], N/m, N/m, N m/rad
+    "hyoid_hold",
     # fibres as chains of points (fibre i: points fib_ptr[i]:fib_ptr[i + 1]); one more point
     # after the last fibre, the jaw's centre of mass, shares their kinematics pass
     "fib_ptr", "pt_body", "pt_node", "pt_r", "node_pts", "node_pt_body",
@@ -134,6 +138,10 @@ def build_kernel(geometry, params, fe) -> Kernel:
         i_jaw_com=i_com,
         g0=g0, m_hyoid=float(params["hyoid"]["mass_kg"]),
         i_hyoid=float(params["hyoid"]["inertia_about_com_kg_m2"]),
+        # hold_stiffness_*: a spring pulling q_h to its rest pose that only an ablation sets
+        # (not in config/model.yaml: 0, the paper's free hyoid)
+        hyoid_hold=np.array([float(params["hyoid"].get("hold_stiffness_n_per_m", 0.0))] * 2
+                            + [float(params["hyoid"].get("hold_stiffness_n_m_per_rad", 0.0))]),
         x_larynx=float(geometry.larynx[0]), m_larynx=float(params["larynx"]["mass_kg"]),
         gravity=float(params["gravity_m_per_s2"]),
         fib_ptr=np.asarray(ptr, np.int64), pt_body=np.asarray(pts_body, np.int64),
@@ -440,6 +448,7 @@ def dynamics(kern, q, qd, force_state, accel, with_muscles, with_contact):
     ma[j + 1] += kern.i_jaw_com * accel[j + 1]
     h = kern.ih
     gen[h + 1] -= kern.m_hyoid * kern.gravity
+    hyoid_hold_forces(kern, q, gen)
     gen[kern.il] -= kern.m_larynx * kern.gravity
     ma[h] += kern.m_hyoid * accel[h]
     ma[h + 1] += kern.m_hyoid * accel[h + 1]
@@ -452,6 +461,23 @@ def dynamics(kern, q, qd, force_state, accel, with_muscles, with_contact):
                                         kern.k_p, kern.passive_width) + kern.b_visc * rate
         apply_tensions(kern, pp, pj, pd, pn, tension, gen)
     return gen, ma, length, rate, fc
+
+
+@njit(cache=True)
+def hyoid_displacement(kern, q):
+    """``q_h - [G0, 0]`` (3,): the hyoid's displacement (m, m, rad) from its rest pose."""
+    h = kern.ih
+    return np.array([q[h] - kern.g0[0], q[h + 1] - kern.g0[1], q[h + 2]])
+
+
+@njit(cache=True)
+def hyoid_hold_forces(kern, q, gen):
+    """Add the holding spring's ``-k (q_h - [G0, 0])`` to the hyoid's entries of ``gen``
+    (ndof,): ``-dV/dq_h`` of ``V = 0.5 sum k_i dq_i^2`` (``hyoid_hold``; 0 leaves the hyoid
+    free, as in the paper)."""
+    dq = hyoid_displacement(kern, q)
+    for c in range(3):
+        gen[kern.ih + c] -= kern.hyoid_hold[c] * dq[c]
 
 
 @njit(cache=True)
@@ -514,7 +540,8 @@ def muscle_drive(kern, lam, l_del, ld_del):
 
 @njit(cache=True)
 def energy(kern, q, qd):
-    """Total mechanical energy (J) without muscles: kinetic + elastic + gravity + contact."""
+    """Total mechanical energy (J) without muscles: kinetic + elastic + gravity + contact
+    + the hyoid's holding spring ``0.5 sum k_i dq_i^2`` (:func:`hyoid_hold_forces`)."""
     kinetic = 0.5 * qd @ mass_times(kern, q, qd)
     x, _, _ = node_states(kern, q, qd)
     u = x.ravel() - kern.x0
@@ -523,10 +550,12 @@ def energy(kern, q, qd):
     pg, _, _, _ = jaw_com(kern, q, qd)
     grav += kern.gravity * (kern.m_jaw * pg[1] + kern.m_hyoid * q[kern.ih + 1]
                             + kern.m_larynx * q[kern.il])
+    dq = hyoid_displacement(kern, q)
+    hold = 0.5 * np.sum(kern.hyoid_hold * dq * dq)
     fb = np.zeros((kern.contact_nodes.size, 2))
     cont = contact.contact_forces(x[kern.contact_nodes], kern.seg_a, kern.seg_b, kern.seg_n,
                                   kern.k_contact, kern.contact_width, kern.contact_cutoff, fb)
-    return kinetic + elastic + grav + cont
+    return kinetic + elastic + grav + cont + hold
 
 
 @njit(cache=True)
@@ -642,10 +671,11 @@ def newton_matrix(kern, q, qd, force_state, gamma):
 
     ``D`` and ``K`` are the damping and stiffness of the generalised forces: tongue FE
     (``J^T (beta K_t) J``, ``J^T K_t J``), fibre tensions (``J_l^T (df/dldot) J_l``,
-    ``J_l^T (df/dl) J_l`` and the geometric stiffness ``f (I - u u^T) / L`` of every segment)
-    and palate contact (``phi'(delta) n n^T``). Terms of second order in the bones'
-    rotations and the derivative of ``M(Q)`` are left out: Newton's iteration converges
-    with this matrix (and rank-one updates of it), it only needs to be close.
+    ``J_l^T (df/dl) J_l`` and the geometric stiffness ``f (I - u u^T) / L`` of every segment),
+    palate contact (``phi'(delta) n n^T``) and the hyoid's holding spring (``diag(k)`` on
+    ``q_h``, exact). Terms of second order in the bones' rotations and the derivative of
+    ``M(Q)`` are left out: Newton's iteration converges with this matrix (and rank-one
+    updates of it), it only needs to be close.
     """
     return linearised_matrix(kern, q, qd, force_state, 1.0, gamma, gamma * gamma, True)
 
@@ -664,6 +694,8 @@ def linearised_matrix(kern, q, qd, force_state, w_m, w_d, w_k, with_contact):
     s = project_nodes(kern, w_m, w_d * kern.beta + w_k, jac, dofs, nd)
     if w_m != 0.0:
         add_bone_inertia(kern, q, s)
+    for c in range(3):
+        s[kern.ih + c, kern.ih + c] += w_k * kern.hyoid_hold[c]
     # palate contact
     row = np.zeros((1, 3))
     if with_contact:
