@@ -169,6 +169,18 @@ ablations:
        experiments: [additivity, dynamics]}
     - {name: no gravity, kind: model, what: gravity_m_per_s2 0, model: {gravity_m_per_s2: 0.0},
        experiments: [additivity, dynamics]}
+    # The hyoid held: the corpus has no hyoid (config/fit.yaml bounds it), so its freedom is
+    # unobserved. A spring on q_h = [x_Gh, y_Gh, alpha_h] to its rest pose (physics.system,
+    # hyoid_hold_forces; not in the paper). Stiffness chosen by measurement: at the static
+    # equilibria of Fig. 7 (20 starts, each with its +2 SD steps) and of each command at +-3 SD
+    # (0 and 25 % cocontraction; 154 found free, 155 held), the free hyoid moves up to 11.5 mm /
+    # 27.2 deg, held up to 0.43 mm / 0.24 deg (median 0.07 mm / 0.05 deg); in the trial
+    # sec2d_jaw_rotation_5hz_3sd_cc25 up to 0.05 mm / 0.08 deg (free: 2.25 mm / 7.9 deg), and
+    # MN, TT, TD agree with dt / 4 within 0.004 mm (free: 0.005 mm).
+    - {name: hyoid held, kind: model, what: "hyoid.hold_stiffness_n_per_m 1e5 and
+         hold_stiffness_n_m_per_rad 20 (a spring holds the hyoid at its rest pose: the unobserved
+         hyoid's freedom removed)", model: {hyoid: {hold_stiffness_n_per_m: 100000.0,
+         hold_stiffness_n_m_per_rad: 20.0}}, experiments: [additivity, dynamics]}
     - {name: fewer slack fibres, kind: protocol, what: "25 % cocontraction in every posture of Fig. 7
          (more fibres above threshold, fewer switching between slack and active)",
        config: {additivity: {cocontraction: 0.25}}, experiments: [additivity]}

@@ -70,8 +70,10 @@ NOTES = {
                  "claim that fails as configured and holds in a variant is caused by the "
                  "element that variant removes. The corpus itself cannot be switched off: "
                  "the force-cost basis (the same corpus fitted with the other criterion) is "
-                 "the one corpus-side variant. Elements that no configuration switches (the "
-                 "hyoid's freedom, the Maeda stand-in corpus itself) are not tested here.",
+                 "the one corpus-side variant. The hyoid, which the corpus does not observe, "
+                 "is tested by holding it (hyoid held: a stiff spring to its rest pose, not "
+                 "in the paper). The Maeda stand-in corpus itself, which no configuration "
+                 "switches, is not tested here.",
 }
 
 #: Why the corpus-side numbers differ (the stand-in corpus; data/corpus/README.md).
