@@ -157,7 +157,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-baseline", action="store_true",
                    help="fit: leave out the benchmark baseline (the previous fitter)")
     p.add_argument("--profile", action="store_true",
-                   help="sim: cost per part of a step (us) at each mesh size")
+                   help="sim: cost per part of a step (us) at each mesh size, and the fixed "
+                        "cost of a Model.advance call (the Python around the compiled loop)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 

@@ -112,6 +112,7 @@ def run_sim_bench(duration: float = 2.0, scaling_duration: float = 0.2,
             if profile and row["configured"]:
                 lam = cyclic_input(m)(final.t)
                 row["profile_us"] = profile_step(m, final, lam, mwork)
+                row["advance_call_us"] = advance_call_cost(m, final, lam)
             scaling.append(row)
             print(f"[bench] {rows}x{cols}: {m.ndof} DOF, {form}: {1e6 * us:.1f} us/step "
                   f"(CPU {row['cpu_us_per_step']:.1f})", file=log)
@@ -161,6 +162,12 @@ def print_sim_bench(result: dict) -> None:
             mesh = f"{row['rows']}x{row['cols']}"
             print(f"{mesh:>21s} " + " ".join(f"{row['profile_us'][p]:>13.1f}"
                                              for p in PROFILE_PARTS))
+        for row in rows:
+            call = row["advance_call_us"]
+            print(f"{row['rows']}x{row['cols']}: Model.advance costs {call['fixed_us']:.1f} us "
+                  f"per call besides {call['per_step_us']:.1f} us per step (the Python around "
+                  f"the compiled loop, with the kernel's dispatch {call['dispatch_us']:.1f} us; "
+                  f"held interpreter lock)")
 
 
 #: Parts of :func:`profile_step`, in the order printed.
@@ -218,6 +225,41 @@ def profile_step(model: Model, state, lam, work: dict, reps: int = 2000) -> dict
     out["Newton solve"] = 1e6 * solve * (niter + max(niter - 1.0, 0.0))
     out["Newton matrix"] = 1e6 * per_call["Newton matrix"] * work["matrix_builds_per_step"]
     return out
+
+
+def advance_call_cost(model: Model, state, lam, steps=(5, 200), reps: int = 200) -> dict:
+    """The fixed cost of one :meth:`Model.advance` call (us): the intercept of its time
+    against the steps per call (best of 5 runs of ``reps`` calls at each of ``steps``), i.e.
+    the Python around the compiled step loop, which holds the interpreter lock (the loop
+    itself releases it); ``per_step_us`` the slope; ``dispatch_us`` the part of the fixed
+    cost that is numba's unboxing of the kernel argument (a compiled call that only reads
+    one of its fields)."""
+    times = []
+    for n in steps:
+        lams = np.tile(lam, (n, 1))
+        model.advance(state, lams)
+        best = np.inf
+        for _ in range(5):
+            start = time.process_time()
+            for _ in range(reps):
+                model.advance(state, lams)
+            best = min(best, (time.process_time() - start) / reps)
+        times.append(best)
+    slope = (times[1] - times[0]) / (steps[1] - steps[0])
+    _kernel_dispatch(model.kernel)
+    best = np.inf
+    for _ in range(5):
+        start = time.process_time()
+        for _ in range(20 * reps):
+            _kernel_dispatch(model.kernel)
+        best = min(best, (time.process_time() - start) / (20 * reps))
+    return {"fixed_us": 1e6 * (times[0] - slope * steps[0]), "per_step_us": 1e6 * slope,
+            "dispatch_us": 1e6 * best}
+
+
+@njit(cache=True)
+def _kernel_dispatch(kern):
+    return kern.ndof
 
 
 @njit(cache=True)
