@@ -298,11 +298,12 @@ def _paced_figures(variant, timing, publishes, bag, probe, bag_complete, args, m
     lost[input_topic] = {'published': probe.published, 'recorded': recorded,
                          'lost': probe.published - recorded, 'grid_holes': 0}
     chunks = max(timing['paced_chunks'], 1)
-    baseline_miss, baseline_late = core_paced(model, 5, min(args.duration_s, 5.0))
+    baseline_miss, baseline_late, baseline_step = core_paced(model, 5, min(args.duration_s, 5.0))
     return {
         'variant': variant,
         'core_paced_deadline_miss_percent': baseline_miss,
         'core_paced_late_by_more_than_a_period_percent': baseline_late,
+        'core_paced_step_compute_mean_us': baseline_step,
         'simulation_time_s': timing['simulation_time_s'],
         'wall_time_s': timing['wall_time_s'],
         'real_time_factor_achieved': timing['simulation_time_s'] / timing['wall_time_s'],
@@ -437,23 +438,28 @@ def separate_run(args, context, model):
 def core_paced(model, steps_per_chunk, sim_s):
     """Same-run baseline of (a): the core alone (no ROS, nothing published) paced at 1.0 by
     the same rule as the simulator (compute a chunk, then sleep until it is due); returns
-    (deadline-miss percentage, lateness > one period percentage). What it misses is the
-    machine's scheduling (other processes, timer slack), not the nodes."""
+    (deadline-miss percentage, lateness > one period percentage, mean compute per step
+    [us]). What it misses is the machine's scheduling (other processes, timer slack), not
+    the nodes."""
     state = model.rest_state()
     lam = np.tile(model.rest_lengths() - 0.002, (steps_per_chunk, 1))
     state, _ = model.advance(state, lam)
     period = steps_per_chunk * model.dt
     chunks = max(int(round(sim_s / period)), 1)
     late = np.empty(chunks)
+    compute = 0.0
     anchor = time.monotonic()
     for k in range(chunks):
+        start = time.perf_counter()
         state, _ = model.advance(state, lam)
+        compute += time.perf_counter() - start
         due = anchor + (k + 1) * period
         now = time.monotonic()
         late[k] = now - due
         if now < due:
             time.sleep(due - now)
-    return float(100.0 * np.mean(late > 0)), float(100.0 * np.mean(late > period))
+    return (float(100.0 * np.mean(late > 0)), float(100.0 * np.mean(late > period)),
+            1e6 * compute / (chunks * steps_per_chunk))
 
 
 def core_rtf(model, steps_per_chunk, wall_s):
@@ -526,7 +532,9 @@ def _report_paced(a):
             'no paced chunks'),
         f'  same-run baseline, the core alone paced the same way (no ROS): misses '
         f'{a["core_paced_deadline_miss_percent"]:.1f} %, late by more than a period '
-        f'{a["core_paced_late_by_more_than_a_period_percent"]:.1f} %',
+        f'{a["core_paced_late_by_more_than_a_period_percent"]:.1f} %, step compute '
+        f'{a["core_paced_step_compute_mean_us"]:.0f} us/step (free running it is faster: '
+        f'each paced chunk starts after a sleep)',
         f'  step compute {a["step_compute_mean_us"]:.0f} us/step, publish '
         f'{a["publish_mean_us"]:.0f} us per publish period',
         f'  messages lost: {a["messages_lost_total"]} in total',

@@ -31,8 +31,8 @@ MAX_LAG_S = 0.25
 #: have been timed). Reading the input late instead of right after the previous publish
 #: shortens the input's latency from 1-2 publish periods to 0-1 period plus the lead. Paced
 #: bringup (bench_pipeline): 1.5 x the 95th percentile + 1 ms gave a lead of 2.5-2.8 ms and
-#: chunks ready 2 ms early at the median; this rule about 1.9 ms, 1 % of the chunks late by
-#: under a millisecond.
+#: chunks ready 2.0 ms early at the median; this rule 2.2-2.6 ms, chunks ready 1.2-1.5 ms
+#: early at the median and lateness p99 0.4-1.1 ms.
 LEAD_PERCENTILE = 99
 LEAD_MARGIN_S = 0.0005
 LEAD_WINDOW = 200
