@@ -5,12 +5,13 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import Point
 from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 from vocaltract.physics.model import Model
 from vocaltract_msgs.msg import ArticulatorState, MeshState
-from vocaltract_ros.simulator.messages import (MarkerBuilder, MessageLayoutError, Serialised,
-                                               StateMessages)
+from vocaltract_ros.simulator.messages import (MarkerBuilder, MessageLayoutError,
+                                               MUSCLE_ARRAYS, Serialised, StateMessages)
 
 
 @pytest.fixture(scope='module')
@@ -62,16 +63,37 @@ def test_a_field_that_does_not_change_alone_is_refused():
 
 
 def test_state_messages_carry_the_model_state(moved):
+    """Every number of the published bytes (written by compiled code) is the model's
+    accessor's, bit for bit, and every stamp the given time."""
     model, state, lam = moved
-    _, mesh, muscles = StateMessages(model, state).decoded(state, lam, 1_500_000_000)
-    assert (mesh.header.stamp.sec, mesh.header.stamp.nanosec) == (1, 500_000_000)
+    messages = StateMessages(model, state)
+    raw_clock = messages.serialise(state, lam, 1_500_000_000)[0]
+    clock = deserialize_message(raw_clock, Clock).clock
+    assert (clock.sec, clock.nanosec) == (1, 500_000_000)
+    articulators, mesh, muscles = messages.decoded(state, lam, 1_500_000_000)
+    for msg in (articulators, mesh, muscles):
+        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1, 500_000_000)
+    for name, value in model.bones(state).items():
+        assert getattr(articulators, name) == value, name
+    landmarks = model.landmarks(state)
+    for name in ('MN', 'TT', 'TB', 'TD'):
+        point = getattr(articulators, name.lower())
+        assert [point.x, point.y] == list(landmarks[name]), name
     nodes, velocities = model.node_positions(state), model.node_velocities(state)
     np.testing.assert_array_equal(np.column_stack((mesh.x, mesh.y)), nodes)
     np.testing.assert_array_equal(np.column_stack((mesh.vx, mesh.vy)), velocities)
-    np.testing.assert_array_equal(muscles.force, model.muscle_state(state, lam)['force'])
-    articulators = StateMessages(model, state).decoded(state, lam, 0)[0]
-    assert articulators.jaw_rotation == model.bones(state)['jaw_rotation']
+    np.testing.assert_array_equal(mesh.contact_force,
+                                  np.hypot(*model.contact_forces(state).T))
+    expected = model.muscle_state(state, lam)
+    for field, name in zip(MUSCLE_ARRAYS, ('lambda', 'length', 'rate', 'activation',
+                                           'force')):
+        np.testing.assert_array_equal(getattr(muscles, field), expected[name], field)
     assert isinstance(articulators, ArticulatorState)
+    # a second state into the same buffers: nothing of the first one stays (compared
+    # decoded: the templates' padding bytes are the serialiser's garbage)
+    later, _ = model.advance(state, np.tile(lam * 0.99, (20, 1)))
+    fresh = StateMessages(model, state)
+    assert messages.decoded(later, lam * 0.99, 7) == fresh.decoded(later, lam * 0.99, 7)
 
 
 def test_markers_carry_the_model_state(moved):

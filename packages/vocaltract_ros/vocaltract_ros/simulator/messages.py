@@ -10,6 +10,7 @@ import struct
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Vector3
+from numba import njit
 import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -17,6 +18,7 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 from vocaltract.errors import VocalTractError
 from vocaltract.physics import system
+from vocaltract.physics.model import BONE_DOFS
 from vocaltract_msgs.msg import ArticulatorState, MeshState, MuscleState
 
 #: Frame of every published state and marker (the model frame: x anterior, y superior).
@@ -145,6 +147,19 @@ class Serialised:
             time_msg.sec, time_msg.nanosec = sec, nanosec
         return serialize_message(msg), (stamp_values, scalar_values, layouts)
 
+    def layout(self):
+        """The byte offsets for :func:`_write_states`: stamps (S, 2) int64 (sec, nanosec),
+        scalars (M,) int64, arrays (A,) int64; every array must be float64 and 1-D."""
+        if any(dtype != '<f8' or len(shape) != 1 for _, dtype, _, shape in self._arrays):
+            raise MessageLayoutError(f'{self.msg_type.__name__}: an array is not float64[]')
+        return (np.array(self._stamps, np.int64).reshape(-1, 2),
+                np.array(self._scalars, np.int64),
+                np.array([at for at, _, _, _ in self._arrays], np.int64))
+
+    def buffer(self):
+        """A writable copy of the template's bytes (uint8 array)."""
+        return np.frombuffer(bytearray(self._template), np.uint8)
+
     def fill(self, sec, nanosec, scalars=(), arrays=()):
         """The serialised message with this stamp and these values (template order)."""
         buf = bytearray(self._template)
@@ -220,35 +235,100 @@ class StateMessages:
                                    fibre_names=list(model.fibre_names),
                                    muscle_names=list(model.fibre_muscles)), ['header.stamp'],
                        arrays=[(name, n_fibres) for name in MUSCLE_ARRAYS]))
-
-    def values(self, state, lam):
-        """The numbers of the state messages: (ArticulatorState scalars in template order,
-        MeshState arrays (MESH_ARRAYS order), MuscleState arrays (MUSCLE_ARRAYS order))."""
-        out = self._model.observables(state, lam)
-        x, v, mn = out['nodes'], out['node_velocities'], out['MN']
-        scalars = list(self._model.bones(state).values()) + [float(mn[0]), float(mn[1])]
-        for _, node in self._landmark_nodes:
-            scalars += [float(x[node, 0]), float(x[node, 1])]
-        mesh = (x[:, 0], x[:, 1], v[:, 0], v[:, 1], np.hypot(*out['contact_forces'].T))
-        muscles = (out['lambda'], out['length'], out['rate'], out['activation'], out['force'])
-        return scalars, mesh, muscles
+        # the compiled writer: each bone scalar is an entry of y (Model.bones' order)
+        k, n = model.kernel, model.ndof
+        source = {name: k.ij + i for i, name in enumerate(BONE_DOFS)}
+        source.update({name + '_rate': n + k.ij + i for i, name in enumerate(BONE_DOFS)})
+        if set(bones) != set(source):
+            raise MessageLayoutError(f'ArticulatorState: bone fields {bones}, expected '
+                                     f'{list(source)}')
+        self._bone_y = np.array([source[name] for name in bones], np.int64)
+        self._landmarks = np.array([node for _, node in self._landmark_nodes], np.int64)
+        self._jaw_mn = np.asarray(geometry.jaw_mn, float) - k.c0
+        self._buffers = [t.buffer() for t in (self._clock, *self._states)]
+        self._layouts = [t.layout() for t in (self._clock, *self._states)]
 
     def serialise(self, state, lam, sim_ns):
         """(/clock, ArticulatorState, MeshState, MuscleState) of ``state`` at ``sim_ns`` as
-        CDR bytes, ready to publish."""
+        CDR bytes, ready to publish, written into the templates by one compiled call that
+        releases the interpreter lock (:func:`_write_states`; through
+        :meth:`Serialised.fill` the publisher thread held it for 163 us per state)."""
+        model = self._model
+        k, n = model.kernel, model.ndof
         sec, nanosec = divmod(sim_ns, 1_000_000_000)
-        scalars, mesh_arrays, muscle_arrays = self.values(state, lam)
-        articulators, mesh, muscles = self._states
-        return (self._clock.fill(sec, nanosec),
-                articulators.fill(sec, nanosec, scalars),
-                mesh.fill(sec, nanosec, (), mesh_arrays),
-                muscles.fill(sec, nanosec, (), muscle_arrays))
+        slot = (state.step - model.delay_steps) % (model.delay_steps + 1)
+        (clock_stamps, _, _), (art_stamps, art_scalars, _), (mesh_stamps, _, mesh_arrays), \
+            (muscle_stamps, _, muscle_arrays) = self._layouts
+        clock, art, mesh, muscles = self._buffers
+        _write_states(k, state.y, n, state.hist_l[slot], state.hist_ld[slot],
+                      np.asarray(lam, float), model.delay_steps > 0, self._jaw_mn,
+                      self._bone_y, self._landmarks, sec, nanosec,
+                      clock, clock_stamps, art, art_stamps, art_scalars,
+                      mesh, mesh_stamps, mesh_arrays, muscles, muscle_stamps, muscle_arrays)
+        return clock.tobytes(), art.tobytes(), mesh.tobytes(), muscles.tobytes()
 
     def decoded(self, state, lam, sim_ns):
         """(ArticulatorState, MeshState, MuscleState) message objects, decoded from the
         bytes that would be published."""
         _, *raw = self.serialise(state, lam, sim_ns)
         return tuple(deserialize_message(r, t.msg_type) for r, t in zip(raw, self._states))
+
+
+@njit(cache=True)
+def _put(buf, at, values):
+    """Write the float64 ``values`` (1-D) into ``buf`` (uint8) from byte ``at`` (the
+    little-endian CDR of this machine's doubles)."""
+    raw = np.ascontiguousarray(values).view(np.uint8)
+    buf[at:at + raw.size] = raw
+
+
+@njit(cache=True)
+def _put_stamps(buf, stamps, sec, nanosec):
+    """Write the builtin_interfaces/Time ``sec`` (int32) and ``nanosec`` (uint32) at each
+    of ``stamps`` (S, 2)."""
+    raw_sec = np.array([sec], np.int32).view(np.uint8)
+    raw_nanosec = np.array([nanosec], np.uint32).view(np.uint8)
+    for i in range(stamps.shape[0]):
+        buf[stamps[i, 0]:stamps[i, 0] + 4] = raw_sec
+        buf[stamps[i, 1]:stamps[i, 1] + 4] = raw_nanosec
+
+
+@njit(cache=True, nogil=True)
+def _write_states(kern, y, n, l_del, ld_del, lam, use_delay, jaw_mn, bone_y, landmarks, sec,
+                  nanosec, clock, clock_stamps, art, art_stamps, art_scalars, mesh, mesh_stamps,
+                  mesh_arrays, muscles, muscle_stamps, muscle_arrays):
+    """Write the state ``y`` into the templates' buffers at the offsets of
+    :meth:`Serialised.layout`, with the stamp ``sec``, ``nanosec``: ArticulatorState's
+    scalars are the bones' entries ``bone_y`` of ``y``, then MN and the ``landmarks``
+    nodes (x, y); MeshState's arrays (MESH_ARRAYS) the nodes' positions, velocities and
+    contact force magnitudes, MuscleState's (MUSCLE_ARRAYS) lambda and the fibres' lengths,
+    rates, activations and forces (:func:`vocaltract.physics.system.observables`)."""
+    x, v, fc, mn, length, rate, act, tension = system.observables(
+        kern, y[:n], y[n:2 * n], y[2 * n:2 * n + kern.n_fibres], l_del, ld_del, lam,
+        use_delay, jaw_mn)
+    _put_stamps(clock, clock_stamps, sec, nanosec)
+    _put_stamps(art, art_stamps, sec, nanosec)
+    _put_stamps(mesh, mesh_stamps, sec, nanosec)
+    _put_stamps(muscles, muscle_stamps, sec, nanosec)
+    scalars = np.empty(bone_y.size + 2 + 2 * landmarks.size)
+    for i in range(bone_y.size):
+        scalars[i] = y[bone_y[i]]
+    scalars[bone_y.size], scalars[bone_y.size + 1] = mn[0], mn[1]
+    for j in range(landmarks.size):
+        scalars[bone_y.size + 2 + 2 * j] = x[landmarks[j], 0]
+        scalars[bone_y.size + 3 + 2 * j] = x[landmarks[j], 1]
+    for i in range(art_scalars.size):
+        _put(art, art_scalars[i], scalars[i:i + 1])
+    _put(mesh, mesh_arrays[0], x[:, 0])
+    _put(mesh, mesh_arrays[1], x[:, 1])
+    _put(mesh, mesh_arrays[2], v[:, 0])
+    _put(mesh, mesh_arrays[3], v[:, 1])
+    _put(mesh, mesh_arrays[4], np.hypot(fc[:, 0], fc[:, 1]))
+    _put(muscles, muscle_arrays[0], lam)
+    _put(muscles, muscle_arrays[1], length)
+    _put(muscles, muscle_arrays[2], rate)
+    _put(muscles, muscle_arrays[3], act)
+    _put(muscles, muscle_arrays[4], tension)
 
 
 class MarkerBuilder:
