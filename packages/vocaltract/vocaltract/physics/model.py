@@ -466,6 +466,12 @@ class Model:
         system.contact_nodal(self.kernel, x, fc)
         return fc
 
+    def delayed_kinematics(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """The fibres' lengths (m) and lengthening rates (m/s), (n_fibres,) each, one reflex
+        delay before ``state`` (its history's ring buffers; eq. (1)'s ``l(t - d)``)."""
+        slot = (state.step - self.delay_steps) % (self.delay_steps + 1)
+        return state.hist_l[slot], state.hist_ld[slot]
+
     def observables(self, state: State, lambdas: np.ndarray) -> dict[str, np.ndarray]:
         """Everything a state shows, in one compiled call (:func:`system.observables`):
         ``nodes``, ``node_velocities`` (N, 2) m, m/s; ``contact_forces`` (N, 2) N; ``MN``
@@ -474,11 +480,11 @@ class Model:
         (the model's history)."""
         k, n = self.kernel, self.ndof
         force_state = state.y[2 * n:2 * n + k.n_fibres]
-        slot = (state.step - self.delay_steps) % (self.delay_steps + 1)
+        l_del, ld_del = self.delayed_kinematics(state)
         lambdas = np.asarray(lambdas, float)
         x, v, fc, mn, length, rate, act, tension = system.observables(
-            k, state.y[:n], state.y[n:2 * n], force_state, state.hist_l[slot],
-            state.hist_ld[slot], lambdas, self.delay_steps > 0,
+            k, state.y[:n], state.y[n:2 * n], force_state, l_del, ld_del, lambdas,
+            self.delay_steps > 0,
             np.asarray(self.geometry.jaw_mn, float) - k.c0)
         return {"nodes": x, "node_velocities": v, "contact_forces": fc, "MN": mn,
                 "lambda": lambdas.copy(), "length": length, "rate": rate, "activation": act,

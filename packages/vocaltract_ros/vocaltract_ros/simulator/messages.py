@@ -206,7 +206,8 @@ def mesh_edges(elements):
 class StateMessages:
     """/clock and the three state messages of a model state, as bytes (:class:`Serialised`
     templates: constant fields such as the frame, the mesh size and the fibre and muscle
-    names are in the template; stamps and numbers are written into a copy of it).
+    names are in the template; stamps and numbers are written into one buffer of its bytes
+    per message, reused: call :meth:`serialise` from one thread at a time).
 
     Parameters
     ----------
@@ -256,12 +257,12 @@ class StateMessages:
         model = self._model
         k, n = model.kernel, model.ndof
         sec, nanosec = divmod(sim_ns, 1_000_000_000)
-        slot = (state.step - model.delay_steps) % (model.delay_steps + 1)
+        l_del, ld_del = model.delayed_kinematics(state)
         (clock_stamps, _, _), (art_stamps, art_scalars, _), (mesh_stamps, _, mesh_arrays), \
             (muscle_stamps, _, muscle_arrays) = self._layouts
         clock, art, mesh, muscles = self._buffers
-        _write_states(k, state.y, n, state.hist_l[slot], state.hist_ld[slot],
-                      np.asarray(lam, float), model.delay_steps > 0, self._jaw_mn,
+        _write_states(k, state.y, n, l_del, ld_del, np.asarray(lam, float),
+                      model.delay_steps > 0, self._jaw_mn,
                       self._bone_y, self._landmarks, sec, nanosec,
                       clock, clock_stamps, art, art_stamps, art_scalars,
                       mesh, mesh_stamps, mesh_arrays, muscles, muscle_stamps, muscle_arrays)
