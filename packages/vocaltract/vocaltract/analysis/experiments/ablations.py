@@ -41,15 +41,30 @@ def merge(base: dict, changes: dict) -> dict:
     return out
 
 
+def within_factor(paper: float, ours: float, factor: float) -> bool:
+    """An additivity SD holds: ``paper / factor <= ours <= factor * paper``."""
+    return paper / factor <= ours <= factor * paper
+
+
+def claim_name(name: str, row: dict, factor: float) -> str | None:
+    """The claim that a comparison row of experiment ``name`` tests (None: it tests none):
+    an additivity SD within ``factor`` x the paper's, or a check of Sec. II D by its name."""
+    if name == "additivity":
+        return (f"Fig. 7 {row['quantity'].split(':')[0]}: direction SD within {factor:g} x "
+                "the paper's")
+    if name == "dynamics":
+        return row["quantity"]
+    return None
+
+
 def claims(name: str, entry: dict, factor: float) -> dict:
     """``{claim: {paper, ours, holds, numbers}}`` of one experiment's run() result."""
     out = {}
     if name == "additivity":
         for row in entry["comparisons"]:
             paper, ours = float(row["paper"]), row["ours"]
-            command = row["quantity"].split(":")[0]
-            ok = ours is not None and paper / factor <= ours <= factor * paper
-            out[f"Fig. 7 {command}: direction SD within {factor:g} x the paper's"] = {
+            ok = ours is not None and within_factor(paper, ours, factor)
+            out[claim_name(name, row, factor)] = {
                 "paper": paper, "ours": ours, "holds": bool(ok), "unit": "deg",
                 "numbers": row["note"]}
     elif name == "dynamics":

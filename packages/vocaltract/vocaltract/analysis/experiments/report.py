@@ -11,6 +11,7 @@ import json
 import time
 from pathlib import Path
 
+from vocaltract.analysis.experiments.ablations import claim_name, within_factor
 from vocaltract.analysis.experiments.common import to_jsonable
 
 TITLES = {
@@ -146,16 +147,6 @@ def write(out: Path, entries: dict, meta: dict) -> tuple[Path, Path]:
     return results, report
 
 
-def _claim_key(name: str, row: dict, factor: float) -> str | None:
-    """The ablations' name (:func:`.ablations.claims`) of a comparison row, if it has one."""
-    if name == "additivity":
-        return (f"Fig. 7 {row['quantity'].split(':')[0]}: direction SD within {factor:g} x "
-                "the paper's")
-    if name == "dynamics":
-        return row["quantity"]
-    return None
-
-
 def _verdict(name: str, row: dict, factor: float) -> str:
     """``holds`` / ``fails`` (a check, or an additivity SD within ``factor`` x), ``equal`` /
     ``differs`` (a count), else the relative difference."""
@@ -165,8 +156,8 @@ def _verdict(name: str, row: dict, factor: float) -> str:
     if not isinstance(paper, (int, float)) or not isinstance(ours, (int, float)):
         return "—"
     if name == "additivity":
-        ok = paper / factor <= ours <= factor * paper
-        return (f"within {factor:g} x" if ok else f"**{ours / paper:.1f} x**")
+        return (f"within {factor:g} x" if within_factor(paper, ours, factor)
+                else f"**{ours / paper:.1f} x**")
     if isinstance(paper, int) and isinstance(ours, int):
         return "equal" if paper == ours else "**differs**"
     return f"{100 * (ours - paper) / paper:+.0f} %" if paper else "—"
@@ -176,7 +167,7 @@ def _cause(name: str, row: dict, factor: float, attribution: dict | None) -> str
     """Where the difference of a row comes from: the corpus, or the model and, for a claim
     that fails, what the ablations measured."""
     source = SOURCES.get(name, "")
-    key = _claim_key(name, row, factor)
+    key = claim_name(name, row, factor)
     if attribution is None or key is None or key not in attribution:
         return source.split(":")[0]
     fixed = attribution[key]
