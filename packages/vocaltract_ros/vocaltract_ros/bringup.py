@@ -81,9 +81,6 @@ DRAIN_QUIET_S = 1.0
 TRAJECTORY_MARGIN_S = 0.25
 #: Default longest wait for the recorder's subscriptions before the simulation starts [s].
 DEFAULT_RECORD_WAIT_S = 10.0
-#: Python thread switch interval in the composed process [s] (CPython's default is 5 ms:
-#: the simulation thread would wait that long for the GIL behind a busy executor thread).
-SWITCH_INTERVAL_S = 0.0005
 #: Executor threads of the fitter (its service, its stream and its diagnostics have callback
 #: groups of their own: a fit requested through the service does not hold up the stream).
 FITTER_THREADS = 3
@@ -230,7 +227,6 @@ class Bringup:
         from vocaltract_ros.simulator import Simulator
 
         self.options = options
-        sys.setswitchinterval(SWITCH_INTERVAL_S)
         self.nodes = []
         self.simulator = self.commander = self.recorder = self.fitter = None
         self.bridge = None
