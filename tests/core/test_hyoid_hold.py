@@ -6,6 +6,7 @@ import pytest
 
 from vocaltract.physics import system
 from vocaltract.physics.model import Model
+from test_system import poses
 
 #: Stiffnesses of the order of the ablation's: N/m (x_Gh, y_Gh) and N m/rad (alpha_h).
 K_LIN, K_ROT = 1e5, 20.0
@@ -34,14 +35,11 @@ def spring_energy(q, ih, g0):
 
 
 def states(model, count=4, seed=7):
-    """Configurations and velocities around rest, the hyoid displaced and rotated."""
+    """Configurations around rest (test_system.poses: the hyoid displaced and rotated), with
+    random velocities and filtered muscle forces."""
     rng = np.random.default_rng(seed)
     k = model.kernel
-    for _ in range(count):
-        q = model.rest_configuration()
-        q[:k.ij] += rng.normal(scale=1e-3, size=k.ij)
-        q[k.ij:k.ij + 2] += rng.uniform([-2e-3, -0.2], [4e-3, 0.05])
-        q[k.ih:k.ih + 3] += rng.uniform([-3e-3, -3e-3, -0.3], [3e-3, 3e-3, 0.3])
+    for q in poses(model, count, seed):
         yield q, rng.normal(scale=0.02, size=k.ndof), rng.uniform(0.0, 3.0, k.n_fibres)
 
 
