@@ -66,6 +66,11 @@ WARN_THROTTLE_S = 2.0
 QOS_DEPTH = 1000
 
 
+def _percentile_text(values, q):
+    """The ``q``-th percentile of ``values`` for the diagnostics ('%.3f'; '' when empty)."""
+    return f'{np.percentile(values, q):.3f}' if values.size else ''
+
+
 class SimulatorError(VocalTractError):
     """The simulator cannot start (invalid parameters)."""
 
@@ -532,12 +537,12 @@ class Simulator(Node):
             'paced_chunks': str(stats['paced_chunks']),
             # lateness of the paced chunks so far (the last LATENESS_HISTORY of them)
             'late_by_more_than_a_period': str(int(np.sum(late_ms > period_ms))),
-            'lateness_p50_ms': f'{np.percentile(late_ms, 50):.3f}' if late_ms.size else '',
-            'lateness_p99_ms': f'{np.percentile(late_ms, 99):.3f}' if late_ms.size else '',
-            'lateness_max_ms': f'{late_ms.max():.3f}' if late_ms.size else '',
+            'lateness_p50_ms': _percentile_text(late_ms, 50),
+            'lateness_p99_ms': _percentile_text(late_ms, 99),
+            'lateness_max_ms': _percentile_text(late_ms, 100),
             # arrival of an input to the end of publishing the first state applying it
-            'input_delay_p50_ms': f'{np.percentile(delay_ms, 50):.3f}' if delay_ms.size else '',
-            'input_delay_p99_ms': f'{np.percentile(delay_ms, 99):.3f}' if delay_ms.size else '',
+            'input_delay_p50_ms': _percentile_text(delay_ms, 50),
+            'input_delay_p99_ms': _percentile_text(delay_ms, 99),
             'input_source': self._loop.source,
             # subscriptions matched by the writer of each state topic (the fewest): a
             # message published before a reader is matched does not reach it
