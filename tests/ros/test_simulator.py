@@ -24,6 +24,7 @@ from vocaltract.physics.model import Model
 from vocaltract_msgs.msg import ArticulatorState, Commands, Lambda, MeshState, MuscleState
 from vocaltract_msgs.srv import ResetToState
 from vocaltract_ros.simulator import Simulator, SimulatorError
+from vocaltract_ros.simulator.loop import History
 
 PERIOD_NS = 5_000_000  # default publish period, 200 Hz [ns]
 
@@ -654,3 +655,13 @@ def test_published_states_are_the_model_state(make_node, namespace, model):
     assert (m.rows, m.cols) == (model.geometry.rows, model.geometry.cols)
     assert a.header.frame_id == m.header.frame_id == u.header.frame_id == 'vocaltract'
     assert _ns(a.header.stamp) % PERIOD_NS == 0 and _ns(a.header.stamp) > 0
+
+
+def test_history_keeps_the_last_values_in_order():
+    """The loop's lateness and input-delay history: the last ``size`` values appended,
+    oldest first, like a bounded list."""
+    history, kept = History(5), []
+    for value in np.arange(13.0):
+        history.append(value)
+        kept = (kept + [value])[-5:]
+        np.testing.assert_array_equal(history.values(), kept)

@@ -54,6 +54,28 @@ COUNTERS = ('steps', 'compute_s', 'max_step_s', 'publish_s', 'publish_wait_s', '
             'commands_rejected', 'commands_accepted', 'commands_late', 'command_wait_timeouts')
 
 
+class History:
+    """The last ``size`` values appended (floats), in a preallocated ring: :meth:`values`
+    copies them at numpy speed (an array made from a full 100,000-entry deque took 6.4 ms,
+    under the interpreter lock, at every diagnostics report; this copy 0.06 ms)."""
+
+    def __init__(self, size):
+        self._ring = np.empty(size)
+        self._count = 0
+
+    def append(self, value):
+        self._ring[self._count % self._ring.size] = value
+        self._count += 1
+
+    def values(self):
+        """A copy of the kept values, oldest first."""
+        size = self._ring.size
+        if self._count <= size:
+            return self._ring[:self._count].copy()
+        start = self._count % size
+        return np.concatenate((self._ring[start:], self._ring[:start]))
+
+
 class SimulationLoop:
     """Advances ``model`` in chunks of ``steps`` steps in its own thread.
 
@@ -104,8 +126,8 @@ class SimulationLoop:
         self._sim_ns = 0
         self._source = SOURCE_START
         self._stats = dict.fromkeys(COUNTERS, 0)
-        self._lateness = collections.deque(maxlen=LATENESS_HISTORY)
-        self._input_delays = collections.deque(maxlen=LATENESS_HISTORY)
+        self._lateness = History(LATENESS_HISTORY)
+        self._input_delays = History(LATENESS_HISTORY)
         self._computes = collections.deque(maxlen=LEAD_WINDOW)
         self._lead_s = None   # None: one period
         self._timed = 0
@@ -198,7 +220,7 @@ class SimulationLoop:
         """Wall time by which each recent paced chunk was ready after its due time [s];
         negative = early (it then waited)."""
         with self.lock:
-            return np.array(self._lateness)
+            return self._lateness.values()
 
     def input_delays_s(self):
         """Wall time from the arrival of each recent held input (a Commands or Lambda
@@ -206,7 +228,7 @@ class SimulationLoop:
         applies it [s]: the zero-order hold, the input lead, the chunk's integration, the
         pacing wait and the publishing, without the transports."""
         with self.lock:
-            return np.array(self._input_delays)
+            return self._input_delays.values()
 
     # -- the thread ---------------------------------------------------------------------
 
