@@ -9,8 +9,9 @@ from the construction, not from the code under test.
 import numpy as np
 import pytest
 
-from vocaltract.inversion.factors import (FactorAnalysisError, cocontraction_direction,
-                                          identify_tongue_commands, two_step_factor_analysis)
+from vocaltract.inversion.cocontraction import cocontraction_direction
+from vocaltract.inversion.factors import (FactorAnalysisError, identify_tongue_commands,
+                                          two_step_factor_analysis)
 
 N, M = 4000, 36
 

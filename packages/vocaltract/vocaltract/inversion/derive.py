@@ -1,5 +1,5 @@
 """The command basis from the corpus fits: ``vocaltract derive-commands`` runs the two-step
-factor analysis of Sec. II A (:func:`vocaltract.inversion.factors.derive_basis`) on the
+factor analysis of Sec. II A (:func:`vocaltract.inversion.command_basis.derive_basis`) on the
 successful frames of a fits file and writes ``data/commands/command_basis_{cost}.yaml``."""
 
 from __future__ import annotations
@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from vocaltract.errors import ConfigError, VocalTractError
-from vocaltract.inversion.fit_corpus import (COSTS, DEFAULT_FITS, FitsTable, _now, _refuse,
-                                             config_hash, fits_config_hash, git_commit)
+from vocaltract.inversion.fit_corpus import COSTS, DEFAULT_FITS, FitsTable, _refuse
+from vocaltract.inversion.provenance import (config_hash, fits_config_hash, git_commit,
+                                             utc_now)
 from vocaltract.paths import display_path
 
 
@@ -22,7 +23,8 @@ def derive_commands(cost: str = "cocontraction", fits: str | Path | None = None,
     """Factor analysis of a fits file -> the command basis file; returns (DerivedBasis,
     report dict)."""
     from vocaltract.control.commands import COMMANDS, DEFAULT_BASIS_PATHS
-    from vocaltract.inversion.factors import PAPER_VARIANCE, derive_basis
+    from vocaltract.inversion.command_basis import derive_basis
+    from vocaltract.inversion.factors import PAPER_VARIANCE
     from vocaltract.physics.model import BONE_DOFS, Model
 
     if cost not in COSTS:
@@ -55,10 +57,10 @@ def derive_commands(cost: str = "cocontraction", fits: str | Path | None = None,
                            f"(of {a['done'].size} corpus frames); indices "
                            f"{int(frames_used[0])}..{int(frames_used[-1])}",
             "subset": bool(a["done"].sum() < a["done"].size),
-            "cost": cost, "date": _now(), "git_commit": git_commit(),
+            "cost": cost, "date": utc_now(), "git_commit": git_commit(),
             "model_config_matches_fits": bool(same_config)}
     derived = derive_basis(model, a["lam"][ok], a["q"][ok], provenance=prov, progress=say)
-    from vocaltract.inversion.factors import COCONTRACTION_CHECK_LEVELS
+    from vocaltract.inversion.cocontraction import COCONTRACTION_CHECK_LEVELS
     basis = derived.basis
     coco = derived.cocontraction
     steps = np.diff(derived.level_forces, axis=0)           # neutral -> 25 -> 50 -> 100 %

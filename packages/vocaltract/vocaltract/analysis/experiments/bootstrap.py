@@ -1,12 +1,13 @@
 """How sure each model-side number is: a bootstrap over the corpus's sentences.
 
 Each of our figures comes from one command basis, derived from one fitted corpus. To give
-them an uncertainty, the Sec. II A derivation (:func:`vocaltract.inversion.factors.derive_basis`)
-is repeated on resamples of the corpus: ``n_bases`` times, the corpus's sentences are drawn
-with replacement (as many as it has; frames within a sentence are correlated, so the
-sentence is the unit, Efron & Tibshirani 1993, ch. 8 on dependent data), and the successful
-frames of the drawn sentences of both fits (cocontraction cost, eq. 3, and force cost) make
-the resample. On each resample's two bases:
+them an uncertainty, the Sec. II A derivation
+(:func:`vocaltract.inversion.command_basis.derive_basis`) is repeated on resamples of the
+corpus: ``n_bases`` times, the corpus's sentences are drawn with replacement (as many as it
+has; frames within a sentence are correlated, so the sentence is the unit, Efron &
+Tibshirani 1993, ch. 8 on dependent data), and the successful frames of the drawn sentences
+of both fits (cocontraction cost, eq. 3, and force cost) make the resample. On each
+resample's two bases:
 
 - the variance split of Fig. 5 (jaw and larynx by regression, the tongue's three PCs,
   together; %);
@@ -73,7 +74,7 @@ def figures_of(model, cfg: dict, lam_c, q_c, lam_f, q_f) -> dict:
     from vocaltract.analysis.experiments import additivity, costs, fibres, lagsplit
     from vocaltract.analysis.experiments.common import amplitudes, q_of, static_posture
     from vocaltract.control.commands import COMMANDS
-    from vocaltract.inversion.factors import derive_basis
+    from vocaltract.inversion.command_basis import derive_basis
 
     basis = derive_basis(model, lam_c, q_c).basis
     force = derive_basis(model, lam_f, q_f).basis
