@@ -201,36 +201,5 @@ solver:
         error_on_fail: false
 
 benchmark:
-  # `vocaltract bench fit`: the solver variants timed against the baseline in one run.
+  # `vocaltract bench fit`: the solver variants timed in one run (with the production one).
   solvers: [ipopt_exact, ipopt_lbfgs, sqp_qpoases]
-
-# The benchmark baseline (vocaltract.inversion.fit_baseline, the augmented-Lagrangian fitter of issue
-# 4, not used in production): the settings it was measured with at stop 12.
-baseline:
-  contour:
-    # The root node may sit anywhere in the first quarter of the contour (Maeda's lines
-    # 6-7 trace the epiglottis region), the tip at the contour's front end, neighbours at
-    # least 0.4 of the rest spacing apart; no chord-sag constraint.
-    first_node_fraction: [0.0, 0.25]
-    last_node_fraction: [1.0, 1.0]
-    min_gap_fraction_of_rest: 0.4
-    max_sag_m: null
-  inner:
-    # Newton solve of the interior tongue nodes for given forces and node positions [N].
-    tolerance_n: 1.0e-9
-    max_iterations: 30
-  solver:
-    # Augmented Lagrangian: initial penalty, equality tolerance [N], multiplier updates,
-    # scipy least_squares (trf) tolerances and evaluations per subproblem, Newton polish,
-    # feasibility search and its restart penalty (see vocaltract.inversion.fit_baseline).
-    penalty: 100.0
-    feasibility_tolerance_n: 1.0e-6
-    max_outer_iterations: 8
-    ftol: 1.0e-10
-    xtol: 1.0e-10
-    gtol: 1.0e-10
-    max_evaluations: 150
-    polish_iterations: 6
-    polish_from_n: 0.01
-    feasibility_max_evaluations: 1000
-    rescue_penalty: 1.0e6

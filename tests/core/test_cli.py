@@ -198,27 +198,32 @@ def test_derive_commands_makes_the_committed_basis_of_the_committed_fits(tmp_pat
 
 # ----------------------------------------------------------------------------- bench fit
 def test_bench_fit_in_a_reduced_form_reports_every_variant(tmp_path):
-    """One corpus frame (141), the production solver and the baseline, two frames of the
-    sentence run. At frame 141 the baseline's augmented Lagrangian reaches a trial point
-    that puts two points of a fibre on each other; that raised ZeroDivisionError out of
-    the model and killed the whole benchmark (after 7.6 minutes with its defaults). Now
-    the baseline reports a failed fit there and the benchmark goes on. The production
-    solver's verdict agrees with the committed corpus fit of that frame."""
+    """One corpus frame (141), the production solver and a variant that fails (one that
+    config/fit.yaml does not have), two frames of the sentence run. The failing variant is
+    reported as failed and the benchmark goes on (a variant that raised, the previous
+    fitter's ZeroDivisionError at frame 141, once killed the whole benchmark after 7.6
+    minutes). The top level has the production solver's warm and cold times and success
+    rate. The production solver's verdict agrees with the committed corpus fit of that
+    frame."""
     from vocaltract.inversion.corpus import default_corpus
-    from vocaltract.inversion.fit import load_fit_parameters
     from vocaltract.inversion.fit_corpus import DEFAULT_FITS, FitsTable
+    from vocaltract.inversion.fit_parameters import load_fit_parameters
 
     frame, sentence = 141, 5
     production = load_fit_parameters()["solver"]["default"]
     doc = _json(vocaltract("bench", "fit", "--start", frame, "--frames", 1, "--solvers",
-                           production, "--sentence", sentence, "--sentence-frames", 2,
-                           "--json", cwd=tmp_path, timeout=1200))
+                           f"{production},no_such_variant", "--sentence", sentence,
+                           "--sentence-frames", 2, "--json", cwd=tmp_path, timeout=1200))
     assert doc["production"] == production and doc["n_frames"] == 1
-    assert set(doc["solvers"]) == {production, "baseline"}
-    for name, entry in doc["solvers"].items():
-        for kind in ("cold", "warm"):
-            assert sum(entry[kind]["status"].values()) == 1, (name, kind)
-            assert 0.0 <= entry[kind]["success_rate"] <= 1.0
+    assert set(doc["solvers"]) == {production, "no_such_variant"}
+    assert "no_such_variant" in doc["solvers"]["no_such_variant"]["failed"]
+    entry = doc["solvers"][production]
+    for kind in ("cold", "warm"):
+        assert sum(entry[kind]["status"].values()) == 1, kind
+        assert 0.0 <= entry[kind]["success_rate"] <= 1.0
+        assert doc[kind] == {"median_s": entry[kind]["wall_s"]["median"],
+                             "p90_s": entry[kind]["wall_s"]["p90"]}
+    assert doc["success_rate"] == entry["warm"]["success_rate"]
     table = FitsTable.load(DEFAULT_FITS["cocontraction"])
     fitted = bool(table.a["success"][frame])
     assert (doc["solvers"][production]["cold"]["success_rate"] == 1.0) == fitted

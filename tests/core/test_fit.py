@@ -8,8 +8,9 @@ import yaml
 from vocaltract.physics import contact, maeda, system
 
 from vocaltract.inversion import corpus
-from vocaltract.inversion.fit import (FitInputError, FitResult, Fitter, Observation, _equilibrium,
-                                      _equilibrium_and_jacobian)
+from vocaltract.inversion.equilibrium import equilibrium, equilibrium_and_jacobian
+from vocaltract.inversion.fit import Fitter
+from vocaltract.inversion.observation import FitInputError, FitResult, Observation
 from vocaltract.physics.model import BONE_DOFS, Model
 from vocaltract.physics.muscles import force_velocity
 from vocaltract.paths import CONFIG_DIR
@@ -459,13 +460,13 @@ def test_static_jacobian_matches_central_differences(model, fitter):
         assert np.abs(model.contact_forces(model.state_from(q))[node]).max() > 1.0
         length, _ = system.fibre_kinematics(k, q, np.zeros_like(q))
         assert np.any(length > k.l_rest)            # the passive stiffness takes part
-        _, jac = _equilibrium_and_jacobian(k, q, a, steps)
+        _, jac = equilibrium_and_jacobian(k, q, a, steps)
         ref = np.empty_like(jac)
         for col in range(k.ndof):
             h = 1e-6 if angle[col] else 1e-7
             e = np.zeros(k.ndof)
             e[col] = h
-            ref[:, col] = (_equilibrium(k, q + e, a) - _equilibrium(k, q - e, a)) / (2 * h)
+            ref[:, col] = (equilibrium(k, q + e, a) - equilibrium(k, q - e, a)) / (2 * h)
         assert np.abs(jac - ref).max() <= 1e-5 * np.abs(ref).max()
 
 

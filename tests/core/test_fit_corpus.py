@@ -132,7 +132,7 @@ def test_files_of_before_issue_16_are_read(tmp_path):
 
 # ---------------------------------------------------------------- the configuration hash
 def _texts():
-    from vocaltract.inversion.fit_corpus import CONFIG_FILES
+    from vocaltract.inversion.provenance import CONFIG_FILES
     return {rel: path.read_text() for rel, path in CONFIG_FILES.items() if path.exists()}
 
 
@@ -140,7 +140,7 @@ def test_config_hash_is_of_the_parameters_the_fit_reads():
     """Comments and layout leave the hash alone, and so do the sections a static fit never
     reads (the integrator, bench fit's settings); a parameter it reads changes it."""
     import yaml
-    from vocaltract.inversion.fit_corpus import config_hash
+    from vocaltract.inversion.provenance import config_hash
 
     texts = _texts()
     base = config_hash(texts)
@@ -168,8 +168,8 @@ def test_the_byte_hash_of_the_committed_fits_maps_to_their_parameters():
     value it maps to."""
     import hashlib
     import subprocess
-    from vocaltract.inversion.fit_corpus import (BYTE_HASHES, CONFIG_FILES, DEFAULT_FITS,
-                                                 FitsTable, config_hash)
+    from vocaltract.inversion.fit_corpus import DEFAULT_FITS, FitsTable
+    from vocaltract.inversion.provenance import BYTE_HASHES, CONFIG_FILES, config_hash
     from vocaltract.paths import checkout_root
 
     root = checkout_root()

@@ -12,7 +12,7 @@ from rclpy.parameter import Parameter
 import pytest
 from vocaltract.inversion import corpus as corpus_module
 from vocaltract.physics import maeda
-from vocaltract.inversion.fit import Observation
+from vocaltract.inversion.observation import Observation
 from vocaltract.physics.model import Model
 from vocaltract_msgs.msg import FittedFrame, Lambda, MeshState, MuscleState, ObservedFrame
 from vocaltract_msgs.srv import FitFrame

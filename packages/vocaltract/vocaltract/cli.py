@@ -98,7 +98,7 @@ def cmd_bench(args) -> int:
             start=BENCH_START if args.start is None else args.start, cost=args.cost,
             sentence=BENCH_SENTENCE if args.sentence is None else args.sentence,
             solvers=args.solvers.split(",") if args.solvers else None,
-            baseline=not args.no_baseline, sentence_frames=args.sentence_frames)
+            sentence_frames=args.sentence_frames)
         _print_json(result) if args.json else print_fit_bench(result)
         return 0
     if args.what == "acoustics":
@@ -178,8 +178,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solvers", default=None,
                    help="fit: comma-separated solver variants of config/fit.yaml "
                         "(default: benchmark.solvers)")
-    p.add_argument("--no-baseline", action="store_true",
-                   help="fit: leave out the benchmark baseline (the previous fitter)")
     p.add_argument("--calls", type=int, default=1000,
                    help="acoustics: timed calls per vowel and part")
     p.add_argument("--profile", action="store_true",

@@ -56,8 +56,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 from vocaltract.errors import DivergenceError, VocalTractError
-from vocaltract.inversion.fit import COSTS, FitInputError, FitResult, Observation
-from vocaltract.inversion.fit import Fitter as CoreFitter
+from vocaltract.inversion.fit import COSTS, Fitter as CoreFitter
+from vocaltract.inversion.observation import FitInputError, FitResult, Observation
 from vocaltract.physics.model import BONE_DOFS, Model
 from vocaltract_msgs.msg import ArticulatorState, FittedFrame, MeshState, ObservedFrame
 from vocaltract_msgs.srv import FitFrame

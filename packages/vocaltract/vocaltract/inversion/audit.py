@@ -11,10 +11,10 @@ import numpy as np
 
 from vocaltract.cluster import run_tasks
 from vocaltract.errors import VocalTractError
-from vocaltract.inversion.fit_corpus import (COSTS, DEFAULT_FITS, FitsTable, _now, _refuse,
+from vocaltract.inversion.fit_corpus import (COSTS, DEFAULT_FITS, FitsTable, _refuse,
                                              _result_from_row, _warm_row, _warm_start_frame,
-                                             add_report_arguments, config_hash, emit_report,
-                                             git_commit, worker_state)
+                                             add_report_arguments, emit_report, worker_state)
+from vocaltract.inversion.provenance import config_hash, git_commit, utc_now
 
 
 def _successful_neighbour(a: dict, i: int, step: int) -> int | None:
@@ -31,7 +31,7 @@ def _audit_frame(task) -> dict:
     """:meth:`Fitter.nearest` of frame ``i`` from each start (a stored row's frame index,
     or None for the cold start), stopping at the first whose nearest point meets the node
     tolerance."""
-    from vocaltract.inversion.fit import Observation
+    from vocaltract.inversion.observation import Observation
 
     cost, (i, starts, rows, tol) = task
     w = worker_state(cost)
@@ -64,7 +64,7 @@ def audit_failures(cost: str = "cocontraction", fits: str | Path | None = None,
     the report names the upper node that stays farthest from the contour, the fibres at
     their maximal force and the fibre segments at their minimum length there (the search
     is local, so this is evidence, not proof, that no such configuration exists)."""
-    from vocaltract.inversion.fit import load_fit_parameters
+    from vocaltract.inversion.fit_parameters import load_fit_parameters
 
     table = FitsTable.load(fits or DEFAULT_FITS[cost])
     a = table.a
@@ -103,7 +103,7 @@ def audit_failures(cost: str = "cocontraction", fits: str | Path | None = None,
             {"median": float(np.median(d)), "min": float(d.min()), "max": float(d.max())},
             "worst_node": ranked(worst), "at_f_max": ranked(at_max),
             "short_segments": ranked(short),
-            "date": _now(), "git_commit": git_commit(), "config_sha256": config_hash(),
+            "date": utc_now(), "git_commit": git_commit(), "config_sha256": config_hash(),
             "fits_config_sha256": table.provenance.get("config_sha256"), "per_frame": frames}
 
 

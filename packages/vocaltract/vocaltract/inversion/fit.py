@@ -10,10 +10,10 @@ side of the tongue mesh lay on the empirically observed tongue contour" (Sec. II
     (tongue elasticity and weight, bones' weight, palate contact, fibre tensions) balances;
 (b) the 8 upper-surface nodes lie on the observed contour: node ``k`` sits at arc length
     ``s_k`` of the contour polyline with its corners rounded (a smooth curve within a
-    fraction of a millimetre of the polyline, :class:`vocaltract.inversion.fit_nlp.ContourCurve`),
-    in
-    order, each within its window of ``config/fit.yaml`` (``contour``); the tip slides along
-    the contour like the other nodes;
+    fraction of a millimetre of the polyline,
+    :class:`vocaltract.inversion.contour_curve.ContourCurve`), in order, each within its
+    window of ``config/fit.yaml`` (``contour``); the tip slides along the contour like the
+    other nodes;
 (c) observed bony DOF are met (MN -> the jaw's two DOF through :meth:`Fitter.jaw_from_incisor`,
     larynx height, jaw pose, hyoid pose); unobserved ones are free within the plausible
     ranges of ``config/fit.yaml``, and an unobserved hyoid's height follows an observed
@@ -41,10 +41,10 @@ So the unknowns are ``Q``, ``a`` in ``[0, f_max]`` (36) and the node arc lengths
 ``lambda = l`` (any ``lambda >= l`` gives no force; ``l`` is the one of least
 cocontraction). The cocontraction cost is then ``sum (ln(1 + a/rho) / c)^2``.
 
-Solver: IPOPT (through casadi) on the full-space program of :mod:`vocaltract.inversion.fit_nlp`,
-with
-sparse exact first derivatives and the exact Hessian of the Lagrangian; a warm start reuses
-the previous frame's solution and multipliers (:meth:`Fitter.fit`). When no configuration
+Solver: IPOPT (through casadi, :mod:`vocaltract.inversion.nlp_solver`) on the full-space
+program of :mod:`vocaltract.inversion.fit_nlp`, with sparse exact first derivatives and the
+exact Hessian of the Lagrangian; a warm start reuses the previous frame's solution and
+multipliers (:meth:`Fitter.fit`). When no configuration
 meets the equalities, the *nearest* one is returned: the static equilibrium with bounded
 forces that minimises the upper nodes' squared distance to the contour curve
 (``status = "approximate"``, ``success = False``); if that nearest point turns out to meet
@@ -57,10 +57,11 @@ observed bones are met, and every upper-surface node lies within
 ``contour.node_tolerance_m`` of the observed contour polyline. (An observed bony pose
 outside the plausible ranges is reported, ``plausible = False``, but is not a failure: the
 observation is met; unobserved bones are bounded to those ranges.) Statuses
-(:data:`STATUSES`): ``optimal`` (criterion met, the solver converged to a local minimum of
-the cost), ``feasible`` (criterion met, the solver stopped before proving optimality),
-``approximate`` (the nearest equilibrium; the node tolerance is not met), ``failed`` (not
-even an equilibrium with bounded forces was found; the best point is returned).
+(:data:`vocaltract.inversion.observation.STATUSES`): ``optimal`` (criterion met, the solver
+converged to a local minimum of the cost), ``feasible`` (criterion met, the solver stopped
+before proving optimality), ``approximate`` (the nearest equilibrium; the node tolerance is
+not met), ``failed`` (not even an equilibrium with bounded forces was found; the best point
+is returned).
 
 Fit quality reported (definitions):
 
@@ -79,34 +80,24 @@ Fit quality reported (definitions):
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import replace
 
 import numpy as np
-from numba import njit
 
-from vocaltract.physics import contact, maeda, system
-from vocaltract.errors import ConfigError, VocalTractError
+from vocaltract.errors import ConfigError
+from vocaltract.inversion.fit_nlp import FrameNLP
+from vocaltract.inversion.fit_parameters import load_fit_parameters
+from vocaltract.inversion.nlp_solver import Solver
+from vocaltract.inversion.observation import (FitInputError, FitResult, Observation,
+                                              polyline_distances)
+from vocaltract.physics import maeda, system
 from vocaltract.physics.model import BONE_DOFS
-from vocaltract.paths import CONFIG_DIR, read_yaml
 
-DEFAULT_FIT_PATH = CONFIG_DIR / "fit.yaml"
 COSTS = ("cocontraction", "force")
-#: Outcomes of a fit (module docstring); the first two are successes.
-STATUSES = ("optimal", "feasible", "approximate", "failed")
 #: An observed bony DOF counts as met within this (m or rad): the solver fixes it exactly.
 BONE_MET_TOL = 1e-9
 #: An observed incisor counts as met within this distance of the fitted MN (m).
 INCISOR_MET_TOL_M = 1e-6
-
-
-class FitInputError(VocalTractError):
-    """A malformed observation; the message says what is wrong."""
-
-
-def load_fit_parameters(path: Path | str | None = None) -> dict:
-    """Parse ``config/fit.yaml`` (or ``path``)."""
-    return read_yaml(path if path is not None else DEFAULT_FIT_PATH, "fit parameters")
 
 
 def hyoid_height_range(params: dict, rest: dict, larynx_height: float) -> tuple[float, float]:
@@ -121,300 +112,6 @@ def hyoid_height_range(params: dict, rest: dict, larynx_height: float) -> tuple[
     centre = rest["hyoid_y"] + float(rel["slope"]) * (larynx_height - rest["larynx_height"])
     tol = float(rel["tolerance_m"])
     return centre - tol, centre + tol
-
-
-# --------------------------------------------------------------------------- observations
-
-
-def _segments_intersect(p: np.ndarray) -> tuple[int, int] | None:
-    """First pair of non-adjacent segments of polyline ``p`` (P, 2) that cross, else None."""
-    a, b = p[:-1], p[1:]
-    n = len(a)
-    for i in range(n - 2):
-        j = np.arange(i + 2, n)
-        d1, d2 = b[i] - a[i], b[j] - a[j]
-        den = d1[0] * d2[:, 1] - d1[1] * d2[:, 0]
-        r = a[j] - a[i]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (r[:, 0] * d2[:, 1] - r[:, 1] * d2[:, 0]) / den
-            u = (r[:, 0] * d1[1] - r[:, 1] * d1[0]) / den
-        hit = (den != 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
-        if hit.any():
-            return i, int(j[np.argmax(hit)])
-    return None
-
-
-def _finite(value, name: str, shape=None) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise FitInputError(f"{name} must be numeric, got {value!r}") from exc
-    if shape is not None and arr.shape != shape:
-        raise FitInputError(f"{name} must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise FitInputError(f"{name} contains NaN or inf: {arr.tolist()}")
-    return arr
-
-
-@dataclass(frozen=True)
-class Observation:
-    """One observed frame, model frame, SI units.
-
-    Attributes
-    ----------
-    contour : ndarray (P, 2)
-        Upper tongue contour (m), back (root) to front (tip), P >= 5.
-    incisor : ndarray (2,) or None
-        Lower incisor tip MN, absolute (m).
-    larynx_height : float or None
-        Absolute y of the larynx point (m).
-    jaw : (float, float) or None
-        Jaw pose: protrusion = condyle abscissa ``jaw_x0`` (m), rotation (rad).
-    hyoid : (float, float, float) or None
-        Hyoid centre of mass x, y (m) and angle from rest (rad).
-    """
-
-    contour: np.ndarray
-    incisor: np.ndarray | None = None
-    larynx_height: float | None = None
-    jaw: tuple[float, float] | None = None
-    hyoid: tuple[float, float, float] | None = None
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "Observation":
-        """The fit-frame JSON format of issue 4 (``cost`` is ignored here)."""
-        if not isinstance(d, dict):
-            raise FitInputError(f"a frame must be a JSON object, got {type(d).__name__}")
-        if "contour" not in d:
-            raise FitInputError("frame has no 'contour'")
-        contour = _finite(d["contour"], "contour")
-        if contour.ndim != 2 or contour.shape[1] != 2:
-            raise FitInputError(f"contour must be a list of [x, y] pairs, got shape "
-                                f"{contour.shape}")
-        incisor = None if d.get("incisor") is None else _finite(d["incisor"], "incisor", (2,))
-        lar = d.get("larynx_height")
-        lar = None if lar is None else float(_finite(lar, "larynx_height", ()))
-        jaw = d.get("jaw")
-        if jaw is not None:
-            try:
-                jaw = (jaw["protrusion"], jaw["rotation"])
-            except (KeyError, TypeError) as exc:
-                raise FitInputError(f"jaw must be {{'protrusion': m, 'rotation': rad}}, got "
-                                    f"{jaw!r}") from exc
-            jaw = tuple(float(v) for v in _finite(jaw, "jaw", (2,)))
-        hyoid = d.get("hyoid")
-        if hyoid is not None:
-            try:
-                hyoid = (hyoid["x"], hyoid["y"], hyoid["angle"])
-            except (KeyError, TypeError) as exc:
-                raise FitInputError(f"hyoid must be {{'x': m, 'y': m, 'angle': rad}}, got "
-                                    f"{hyoid!r}") from exc
-            hyoid = tuple(float(v) for v in _finite(hyoid, "hyoid", (3,)))
-        return cls(contour=contour, incisor=incisor, larynx_height=lar, jaw=jaw, hyoid=hyoid)
-
-    @classmethod
-    def from_corpus_frame(cls, frame) -> "Observation":
-        """Contour, MN (protrusion included) and larynx height of a ``CorpusFrame``."""
-        return cls(contour=np.asarray(frame.contour, float).copy(),
-                   incisor=np.asarray(frame.mn, float).copy(),
-                   larynx_height=float(frame.larynx[1]))
-
-    def validate(self, model, params: dict | None = None) -> None:
-        """Raise :class:`FitInputError` if the observation cannot be fitted by ``model``.
-
-        Checks: finite numbers; contour (P, 2) with P >= ``min_points``; no repeated
-        consecutive points; ordered back to front (the front end is anterior of the root
-        end); not self-intersecting; every point inside the vocal tract (at most
-        ``max_wall_penetration_m`` behind the palate/pharynx wall and at most
-        ``max_wall_distance_m`` from it); an observed jaw pose consistent with an observed
-        incisor.
-        """
-        val = (params or load_fit_parameters())["validation"]
-        c = _finite(self.contour, "contour")
-        if c.ndim != 2 or c.shape[1] != 2:
-            raise FitInputError(f"contour must have shape (P, 2), got {c.shape}")
-        if len(c) < int(val["min_points"]):
-            raise FitInputError(f"contour has {len(c)} points; at least "
-                                f"{val['min_points']} are needed")
-        seg = np.linalg.norm(np.diff(c, axis=0), axis=1)
-        if np.any(seg < 1e-6):
-            k = int(np.argmax(seg < 1e-6))
-            raise FitInputError(f"contour points {k} and {k + 1} coincide")
-        if c[-1, 0] <= c[0, 0]:
-            raise FitInputError("contour is not ordered back (root) to front (tip): its last "
-                                f"point x = {c[-1, 0]:.4f} m is not anterior of its first "
-                                f"x = {c[0, 0]:.4f} m")
-        hit = _segments_intersect(c)
-        if hit is not None:
-            raise FitInputError(f"contour is self-intersecting (segments {hit[0]} and "
-                                f"{hit[1]}): unordered points?")
-        k = model.kernel
-        for i, p in enumerate(c):
-            _, dist, _ = contact.closest_point(p, k.seg_a, k.seg_b, k.seg_n)
-            if dist < -val["max_wall_penetration_m"]:
-                raise FitInputError(f"contour point {i} ({p[0]:.4f}, {p[1]:.4f}) m lies "
-                                    f"{-1e3 * dist:.1f} mm behind the palate/pharynx wall: "
-                                    "outside the oral cavity")
-            if dist > val["max_wall_distance_m"]:
-                raise FitInputError(f"contour point {i} ({p[0]:.4f}, {p[1]:.4f}) m is "
-                                    f"{1e3 * dist:.1f} mm from the vocal-tract wall: outside "
-                                    "the oral cavity")
-        if self.incisor is not None:
-            _finite(self.incisor, "incisor", (2,))
-        if self.larynx_height is not None:
-            _finite(self.larynx_height, "larynx_height", ())
-        if self.jaw is not None:
-            _finite(self.jaw, "jaw", (2,))
-        if self.hyoid is not None:
-            _finite(self.hyoid, "hyoid", (3,))
-        if self.jaw is not None and self.incisor is not None:
-            q = model.rest_configuration()
-            q[k.ij:k.ij + 2] = self.jaw
-            mn = model.landmarks_q(q)["MN"]
-            gap = float(np.linalg.norm(mn - self.incisor))
-            if gap > val["incisor_jaw_consistency_m"]:
-                raise FitInputError(f"the observed jaw pose puts MN {1e3 * gap:.2f} mm from "
-                                    "the observed incisor")
-
-
-# --------------------------------------------------------------------------- results
-
-
-@dataclass
-class FitResult:
-    """Outcome of :meth:`Fitter.fit` (see the module docstring for the definitions).
-
-    ``lam`` (36,) m in model fibre order; ``q`` (ndof,) the fitted configuration;
-    ``force`` (36,) N the static active forces ``a``; ``arc_fraction`` (8,) the upper
-    nodes' positions along the contour (fraction of its arc length); ``status`` one of
-    :data:`STATUSES`; ``node_distance_max`` (m) the largest distance of an upper node from
-    the contour polyline; ``bones`` the bony DOF by name (m, rad) and ``plausible`` whether
-    they lie within the ranges of ``config/fit.yaml`` (``implausible`` names those that do
-    not).
-    """
-
-    success: bool
-    message: str
-    lam: np.ndarray
-    q: np.ndarray
-    contour_rms_m: float
-    max_contour_dist_m: float
-    equilibrium_residual_n: float
-    relative_residual: float
-    cost_name: str
-    cost: float
-    iterations: int
-    solve_time_s: float
-    force: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    arc_fraction: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    status: str = "failed"
-    node_distance_max: float = float("nan")
-    bones: dict = field(default_factory=dict)
-    plausible: bool = False
-    implausible: tuple = ()
-    #: The solver's final point and multipliers (the warm start of the next frame).
-    solver_state: object = None
-
-    def to_dict(self, model) -> dict:
-        """The fit-frame ``--json`` output (plus diagnostics)."""
-        lm = model.landmarks_q(self.q)
-        x = model.node_positions_q(self.q)
-        return {
-            "success": bool(self.success), "status": self.status, "message": self.message,
-            "node_distance_max": float(self.node_distance_max),
-            "contour_rms_m": float(self.contour_rms_m),
-            "max_contour_dist_m": float(self.max_contour_dist_m),
-            "equilibrium_residual_n": float(self.equilibrium_residual_n),
-            "relative_residual": float(self.relative_residual),
-            "cost": float(self.cost), "cost_name": self.cost_name,
-            "iterations": int(self.iterations), "solve_time_s": float(self.solve_time_s),
-            "lambda": {n: float(v) for n, v in zip(model.fibre_names, self.lam)},
-            "state": {
-                "bones": {n: float(self.bones.get(n, np.nan)) for n in BONE_DOFS},
-                "landmarks": {n: [float(v[0]), float(v[1])] for n, v in lm.items()},
-                "upper_surface": x[model.geometry.upper_surface].tolist(),
-                "node_arc_fraction": [float(v) for v in self.arc_fraction],
-                "q": [float(v) for v in self.q],
-            },
-            "force_n": {n: float(v) for n, v in zip(model.fibre_names, self.force)},
-            "plausible": bool(self.plausible), "implausible": list(self.implausible),
-        }
-
-
-def polyline_distances(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Distance (m) of each point (P, 2) to the polyline (K, 2), (P,)."""
-    a, b = polyline[:-1], polyline[1:]
-    d = b - a
-    t = np.clip(((points[:, None, :] - a) * d).sum(-1) / (d * d).sum(-1), 0.0, 1.0)
-    foot = a + t[..., None] * d
-    return np.linalg.norm(points[:, None, :] - foot, axis=-1).min(axis=1)
-
-
-# --------------------------------------------------------------------------- compiled parts
-
-
-@njit(cache=True)
-def _equilibrium_and_jacobian(kern, q, a, steps):
-    """``F(Q, a)`` (ndof,) of eq. (A7) at rest and ``dF/dQ`` (ndof, ndof).
-
-    :func:`system.linearised_matrix` (``-K`` of the tongue FE and the fibres) is exact but
-    for the terms it leaves out: the palate contact of a node whose nearest wall point is a
-    vertex, and the rotation of the bones' point Jacobians, ``sum_p f_p . d2 p / dq2``,
-    which is nonzero only on three diagonal entries (jaw ``x0`` through the curved condyle
-    path, jaw rotation, hyoid angle: a point's second derivative in one of these has no
-    component along another bony DOF). So: the contact of every boundary node is a forward
-    difference of its own contact force (2 x 2, mapped through the node's point Jacobian),
-    and the three diagonal entries come from one forward difference of ``F`` along the three
-    DOF together (``steps`` (ndof,), m or rad), less their exact off-diagonal couplings.
-    """
-    zero = np.zeros(kern.ndof)
-    base, _, _ = system.forces(kern, q, zero, a, True, True)
-    jac = -system.linearised_matrix(kern, q, zero, a, 0.0, 0.0, 1.0, False)
-    x, _, _, pj, pd, pn = system.node_points(kern, q, zero)
-    h = steps[0]                                   # a length step (a tongue coordinate)
-    stiff = np.zeros((2, 2))
-    for i in kern.contact_nodes:
-        fx, fy, _, _, _, _ = contact.node_contact(
-            x[i, 0], x[i, 1], kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
-            kern.contact_width, kern.contact_cutoff)
-        for c in range(2):
-            px, py = x[i, 0] + (h if c == 0 else 0.0), x[i, 1] + (h if c == 1 else 0.0)
-            gx, gy, _, _, _, _ = contact.node_contact(
-                px, py, kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
-                kern.contact_width, kern.contact_cutoff)
-            stiff[0, c] = (gx - fx) / h
-            stiff[1, c] = (gy - fy) / h
-        if stiff[0, 0] == 0.0 and stiff[0, 1] == 0.0 and stiff[1, 0] == 0.0 and \
-                stiff[1, 1] == 0.0:
-            continue                               # out of contact
-        for u in range(pn[i]):
-            for v in range(pn[i]):
-                acc = 0.0
-                for c in range(2):
-                    for e in range(2):
-                        acc += pj[i, c, u] * stiff[c, e] * pj[i, e, v]
-                jac[pd[i, u], pd[i, v]] += acc
-    rot = np.array([kern.ij, kern.ij + 1, kern.ih + 2])
-    qq = q.copy()
-    for r in rot:
-        qq[r] += steps[r]
-    g, _, _ = system.forces(kern, qq, zero, a, True, True)
-    for r in rot:
-        known = 0.0
-        for s in rot:
-            if s != r:
-                known += steps[s] * jac[r, s]
-        jac[r, r] = (g[r] - base[r] - known) / steps[r]
-    return base, jac
-
-
-@njit(cache=True)
-def _equilibrium(kern, q, a):
-    g, _, _ = system.forces(kern, q, np.zeros(kern.ndof), a, True, True)
-    return g
-
-
-# --------------------------------------------------------------------------- the fitter
 
 
 class Fitter:
@@ -553,20 +250,16 @@ class Fitter:
             q[k.ij:k.ij + 2] -= np.linalg.solve(jac, err)
         raise FitInputError(f"no jaw pose puts the incisor at {target.tolist()} m")
 
-    # ------------------------------------------------------------------ fit
-
     # ------------------------------------------------------------------ the program
     def _program(self):
         """The frame program (:class:`vocaltract.inversion.fit_nlp.FrameNLP`), built once."""
         if getattr(self, "_nlp", None) is None:
-            from vocaltract.inversion.fit_nlp import FrameNLP
             self._nlp = FrameNLP(self)
             self._solvers = {}
         return self._nlp
 
     def _solver(self, warm: bool):
         """The casadi solver of the variant (cold or warm-start options), built once."""
-        from vocaltract.inversion.fit_nlp import Solver
         nlp = self._program()
         if warm not in self._solvers:
             v = self.params["solver"]["variants"][self.solver_name]

@@ -6,22 +6,25 @@
 "hyoid": {"x": m, "y": m, "angle": rad} | null, "cost": "cocontraction" | "force"}``
 and prints ``{"success", "status", "message", "node_distance_max", "contour_rms_m",
 "max_contour_dist_m", "equilibrium_residual_n", "cost", "solve_time_s", "lambda": {fibre:
-m}, "state": {...}}`` (plus diagnostics, see :meth:`vocaltract.inversion.fit.FitResult.to_dict`).
-Exit status 0 on success, 1 when the fit does not meet the criterion (status
-``approximate`` or ``failed``: the answer is still printed), 2 on malformed input.
+m}, "state": {...}}`` (plus diagnostics, see
+:meth:`vocaltract.inversion.observation.FitResult.to_dict`). Exit status 0 on success, 1
+when the fit does not meet the criterion (status ``approximate`` or ``failed``: the answer
+is still printed), 2 on malformed input.
 
 ``bench fit`` (:func:`run_fit_bench`): ``frames`` consecutive corpus frames from ``start``
 (default: the 50 frames 100..149 of the default corpus, inside sentence speech), each fitted
 cold (from rest) and warm (from the previous frame's fit), by every solver variant of
-``benchmark.solvers`` in ``config/fit.yaml`` and by the benchmark baseline
-(:mod:`vocaltract.inversion.fit_baseline`, the fitter that the IPOPT one replaced), in one run on
-the
-same frames; then the production solver warm over a whole sentence. Reported per solver:
-wall and CPU time per frame (median, 90th percentile), iterations, success by the paper's
-criterion (:meth:`vocaltract.inversion.fit.Fitter.assess`, the same for all), status counts, the
-cost against the production solver's on the frames both fitted, and every ratio of time to
-the baseline's; for the production solver the share of the time spent in the model's
-functions (casadi's per-function timers) and in the solver itself. Baselines of the model
+``benchmark.solvers`` in ``config/fit.yaml`` (and the production variant ``solver.default``
+if the list leaves it out), in one run on the same frames; then the production solver warm
+over a whole sentence. A variant that raises is reported as failed (``{"failed": message}``) and the
+benchmark goes on with the others. Reported per variant: wall and CPU time per frame
+(median, 90th percentile), iterations, success by the paper's criterion
+(:meth:`vocaltract.inversion.fit.Fitter.assess`, the same for all), status counts, the cost
+against the production solver's on the frames both fitted and every ratio of time to the
+production solver's; for the production solver the share of the time spent in the model's
+functions (casadi's per-function timers) and in the solver itself. At the top level of the
+result: ``warm`` and ``cold`` (``median_s``, ``p90_s``: the production variant's wall time
+per frame over the window) and ``success_rate`` (its warm fits'). Baselines of the model
 functions timed in the same run: one evaluation of the static forces ``F(Q, a)`` (eq. A7),
 of the fitter's ``dF/dQ`` and of a full forward-difference ``dF/dQ``.
 """
@@ -48,7 +51,8 @@ def _print_json(obj) -> None:
 
 
 def cmd_fit_frame(args) -> int:
-    from vocaltract.inversion.fit import FitInputError, Fitter, Observation
+    from vocaltract.inversion.fit import Fitter
+    from vocaltract.inversion.observation import FitInputError, Observation
     from vocaltract.physics.model import Model
 
     def fail(message: str) -> int:
@@ -88,19 +92,19 @@ def cmd_fit_frame(args) -> int:
     return 0 if result.success else 1
 
 
-def _timed_fits(fitter, obs: list, warm: bool, assess=None) -> dict:
+def _timed_fits(fitter, obs: list, warm: bool) -> dict:
     """Fit ``obs`` in order, each from rest or (``warm``) from the previous successful
     result (by the fitter's own judgement, with its own solver state); wall and CPU
-    seconds, results (re-assessed by ``assess(i, result)`` when given)."""
+    seconds, results."""
     wall, cpu, results = [], [], []
     prev = None
-    for i, o in enumerate(obs):
+    for o in obs:
         t0, c0 = time.perf_counter(), time.process_time()
         r = fitter.fit(o, warm=prev if warm else None)
         wall.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
         prev = r if r.success else prev       # the fitter's own result and success: its
-        results.append(assess(i, r) if assess is not None else r)   # warm start as in use
+        results.append(r)                     # warm start as in use
     return {"wall": np.array(wall), "cpu": np.array(cpu), "results": results}
 
 
@@ -126,15 +130,15 @@ def _summary(runs: dict) -> dict:
 
 def run_fit_bench(frames: int = BENCH_FRAMES, start: int = BENCH_START,
                   cost: str = "cocontraction", sentence: int = BENCH_SENTENCE,
-                  solvers: list | None = None, baseline: bool = True, log=sys.stderr,
+                  solvers: list | None = None, log=sys.stderr,
                   sentence_frames: int | None = None) -> dict:
     """Time cold and warm fits of ``frames`` consecutive corpus frames from ``start`` by
-    each solver variant and the baseline, then the production solver warm over corpus
-    sentence ``sentence`` (its first ``sentence_frames``; default all) (module
-    docstring)."""
+    each solver variant, then the production solver warm over corpus sentence ``sentence``
+    (its first ``sentence_frames``; default all) (module docstring)."""
     from vocaltract.inversion.corpus import default_corpus
-    from vocaltract.inversion.fit import Fitter, Observation, load_fit_parameters
-    from vocaltract.inversion.fit_baseline import BaselineFitter
+    from vocaltract.inversion.fit import Fitter
+    from vocaltract.inversion.fit_parameters import load_fit_parameters
+    from vocaltract.inversion.observation import Observation
     from vocaltract.physics.model import Model
 
     model = Model.from_config()
@@ -153,36 +157,41 @@ def run_fit_bench(frames: int = BENCH_FRAMES, start: int = BENCH_START,
                      "50 Hz)", "n_frames": frames, "cost": cost, "production": production,
            "kernels": kernels, "solvers": {}}
     fits = {}
-    for name in names + (["baseline"] if baseline else []):
+    for name in names:
         print(f"[bench fit] {name}: cold and warm over {frames} frames", file=log)
-        if name == "baseline":
-            fitter = BaselineFitter(model, cost=cost)
-
-            def assess(i, r, fitter=fitter):
-                return _criterion(judge, obs[i], r, cost)
-        else:
+        try:
             fitter = Fitter(model, cost=cost, solver=name)
-            assess = None
-        fitter.fit(obs[0])                              # builds the solver
-        runs = {kind: _timed_fits(fitter, obs, kind == "warm", assess)
-                for kind in ("cold", "warm")}
+            fitter.fit(obs[0])                          # builds the solver
+            runs = {kind: _timed_fits(fitter, obs, kind == "warm")
+                    for kind in ("cold", "warm")}
+            out["solvers"][name] = _summary(runs)
+            if name == production:
+                out["solvers"][name]["profile"] = _profile(fitter, obs)
+        except Exception as exc:                        # reported; the others still run
+            out["solvers"][name] = {"failed": f"{type(exc).__name__}: {exc}"}
+            print(f"[bench fit] {name} failed: {out['solvers'][name]['failed']}", file=log)
+            continue
         fits[name] = runs
-        out["solvers"][name] = _summary(runs)
-        if name == production:
-            out["solvers"][name]["profile"] = _profile(fitter, obs)
-    ref = fits[production]["warm"]["results"]
+    ref = fits.get(production)
     for name, runs in fits.items():
-        mine = runs["warm"]["results"]
-        both = [i for i in range(frames) if mine[i].success and ref[i].success]
-        out["solvers"][name]["warm_cost_over_production"] = \
-            _stats([mine[i].cost / ref[i].cost for i in both]) if both else None
-        if baseline:
-            base = out["solvers"]["baseline"]
-            for kind in ("cold", "warm"):
-                out["solvers"][name][kind]["wall_median_over_baseline"] = \
-                    out["solvers"][name][kind]["wall_s"]["median"] / base[kind]["wall_s"]["median"]
-                out["solvers"][name][kind]["cpu_median_over_baseline"] = \
-                    out["solvers"][name][kind]["cpu_s"]["median"] / base[kind]["cpu_s"]["median"]
+        if ref is None:
+            break
+        entry = out["solvers"][name]
+        mine, theirs = runs["warm"]["results"], ref["warm"]["results"]
+        both = [i for i in range(frames) if mine[i].success and theirs[i].success]
+        entry["warm_cost_over_production"] = \
+            _stats([mine[i].cost / theirs[i].cost for i in both]) if both else None
+        for kind in ("cold", "warm"):
+            for clock in ("wall", "cpu"):
+                entry[kind][f"{clock}_median_over_production"] = \
+                    entry[kind][f"{clock}_s"]["median"] / \
+                    out["solvers"][production][kind][f"{clock}_s"]["median"]
+    for kind in ("warm", "cold"):
+        wall = None if ref is None else out["solvers"][production][kind]["wall_s"]
+        out[kind] = None if wall is None else {"median_s": wall["median"],
+                                               "p90_s": wall["p90"]}
+    out["success_rate"] = 0.0 if ref is None else \
+        out["solvers"][production]["warm"]["success_rate"]
     idx = [int(i) for i in np.flatnonzero(corpus.sentence == sentence)][:sentence_frames]
     print(f"[bench fit] {production}: warm over sentence {sentence} ({len(idx)} frames)",
           file=log)
@@ -190,25 +199,14 @@ def run_fit_bench(frames: int = BENCH_FRAMES, start: int = BENCH_START,
     run = _timed_fits(Fitter(model, cost=cost), sobs, True)
     out["sentence"] = {"sentence": sentence, "frames": f"{idx[0]}..{idx[-1]}",
                        **_summary({"warm": run})["warm"]}
-    w = out["solvers"][production]["warm"]["wall_s"]["median"]
-    out["warm_median_over_live_period"] = w / LIVE_PERIOD_S
-    out["warm_median_in_force_evaluations"] = w / kernels["force_s"]
-    out["failures"] = [{"frame": window[i], "status": r.status, "message": r.message}
-                       for i, r in enumerate(fits[production]["warm"]["results"])
-                       if not r.success]
+    if ref is not None:
+        w = out["warm"]["median_s"]
+        out["warm_median_over_live_period"] = w / LIVE_PERIOD_S
+        out["warm_median_in_force_evaluations"] = w / kernels["force_s"]
+    out["failures"] = [] if ref is None else [
+        {"frame": window[i], "status": r.status, "message": r.message}
+        for i, r in enumerate(ref["warm"]["results"]) if not r.success]
     return out
-
-
-def _criterion(judge, obs, result, cost: str):
-    """``result`` (of another fitter) re-assessed by the paper's criterion of ``judge``
-    (:meth:`vocaltract.inversion.fit.Fitter.assess`), keeping its time and iterations."""
-    frame = judge._frame(obs, cost)
-    nlp = judge._program()
-    x = nlp.pack(result.q, result.force, np.asarray(result.arc_fraction) * frame["length"])
-    judged = judge.assess(frame, {"x": x, "mode": "exact", "success": result.success,
-                                  "status": result.message, "iterations": result.iterations})
-    judged.iterations, judged.solve_time_s = result.iterations, result.solve_time_s
-    return judged
 
 
 def _profile(fitter, obs: list) -> dict:
@@ -240,18 +238,18 @@ def _profile(fitter, obs: list) -> dict:
 def _time_force_kernels(fitter, fit, repeats: int = 200) -> dict:
     """Median times (s) of ``F(Q, a)``, of the fitter's ``dF/dQ`` and of a full
     forward-difference ``dF/dQ`` at a fitted configuration."""
-    from vocaltract.inversion.fit import _equilibrium, _equilibrium_and_jacobian
+    from vocaltract.inversion.equilibrium import equilibrium, equilibrium_and_jacobian
 
     k = fitter.model.kernel
     q, a = fit.q, fit.force
     steps = fitter.fd_steps
 
     def full_differences():
-        base = _equilibrium(k, q, a)
+        base = equilibrium(k, q, a)
         for c in range(k.ndof):
             qq = q.copy()
             qq[c] += steps[c]
-            _ = (_equilibrium(k, qq, a) - base) / steps[c]
+            _ = (equilibrium(k, qq, a) - base) / steps[c]
 
     def median_time(fn, n):
         times = []
@@ -260,8 +258,8 @@ def _time_force_kernels(fitter, fit, repeats: int = 200) -> dict:
             fn()
             times.append(time.perf_counter() - t0)
         return float(np.median(times))
-    force = median_time(lambda: _equilibrium(k, q, a), repeats)
-    jac = median_time(lambda: _equilibrium_and_jacobian(k, q, a, steps), repeats)
+    force = median_time(lambda: equilibrium(k, q, a), repeats)
+    jac = median_time(lambda: equilibrium_and_jacobian(k, q, a, steps), repeats)
     full = median_time(full_differences, max(repeats // 10, 5))
     return {"force_s": force, "jacobian_s": jac, "full_difference_jacobian_s": full,
             "full_difference_over_jacobian": full / jac}
@@ -271,11 +269,14 @@ def print_fit_bench(result: dict) -> None:
     print(f"bench fit: {result['frames']}, cost {result['cost']}; production solver "
           f"{result['production']}")
     print(f"  {'solver':14s} {'start':5s} {'wall median':>11s} {'p90':>9s} {'cpu median':>10s}"
-          f" {'x baseline':>10s} {'iter':>5s} {'success':>8s}  status")
+          f" {'x prod.':>10s} {'iter':>5s} {'success':>8s}  status")
     for name, s in result["solvers"].items():
+        if "failed" in s:
+            print(f"  {name:14s} failed: {s['failed']}")
+            continue
         for kind in ("cold", "warm"):
             k = s[kind]
-            ratio = k.get("wall_median_over_baseline")
+            ratio = k.get("wall_median_over_production")
             print(f"  {name:14s} {kind:5s} {1e3 * k['wall_s']['median']:9.1f}ms "
                   f"{1e3 * k['wall_s']['p90']:7.1f}ms {1e3 * k['cpu_s']['median']:8.1f}ms "
                   f"{'' if ratio is None else f'{ratio:10.3f}':>10s} "
@@ -304,9 +305,11 @@ def print_fit_bench(result: dict) -> None:
     print(f"  model functions (same run): F(Q, a) {1e6 * b['force_s']:.1f} us; dF/dQ "
           f"{1e3 * b['jacobian_s']:.3f} ms, full forward differences "
           f"{1e3 * b['full_difference_jacobian_s']:.3f} ms (x"
-          f"{b['full_difference_over_jacobian']:.1f}); warm median = "
-          f"{result['warm_median_in_force_evaluations']:.0f} evaluations of F, "
-          f"{result['warm_median_over_live_period']:.2f} x the 20 ms of a 50 Hz frame")
+          f"{b['full_difference_over_jacobian']:.1f})")
+    if result["warm"] is not None:
+        print(f"  {result['production']} warm median = "
+              f"{result['warm_median_in_force_evaluations']:.0f} evaluations of F, "
+              f"{result['warm_median_over_live_period']:.2f} x the 20 ms of a 50 Hz frame")
     for f in result["failures"]:
         print(f"  frame {f['frame']}: {f['status']}: {f['message']}")
 

@@ -10,9 +10,10 @@ task (:mod:`vocaltract.cluster`: ``--jobs`` local worker processes, or the worke
 file (``data/fits/corpus_{cost}.npz``) has one row per corpus frame and a ``done`` mask; it
 is rewritten as chains finish (every :data:`CHECKPOINT_FRAMES` frames or
 :data:`CHECKPOINT_S` seconds) and at the end, and a rerun skips the frames already done (the
-same cost, corpus and model and fit parameters are required: :func:`config_hash`, which
-comments and sections the fit does not read leave alone; ``--restart`` starts afresh); an
-interrupted run refits the chains that were in flight. Every frame gets an answer: a frame
+same cost, corpus and model and fit parameters are required:
+:func:`vocaltract.inversion.provenance.config_hash`, which comments and sections the fit
+does not read leave alone; ``--restart`` starts afresh); an interrupted run refits the
+chains that were in flight. Every frame gets an answer: a frame
 with no configuration meeting the observation is stored with the fitter's nearest
 equilibrium (status ``approximate``). ``--retry-failed`` then gives every unsuccessful frame
 up to three more starts (:data:`RETRY_PASSES`, or those named): each run of them in a
@@ -21,7 +22,7 @@ from that frame; then each run still unsuccessful that a successful frame preced
 from it; then each frame still unsuccessful alone from rest (a retry is stored only when it
 succeeds). Arrays (n = 519 rows):
 
-- ``done``, ``success`` (bool), ``status`` (str, :data:`vocaltract.inversion.fit.STATUSES`),
+- ``done``, ``success`` (bool), ``status`` (str, :data:`vocaltract.inversion.observation.STATUSES`),
   ``message`` (str), ``sentence`` (int), ``time_s``;
 - ``lam`` (n, 36) m, ``q`` (n, ndof) (m, rad), ``landmarks`` (n, 4, 2) m (``landmark_names``
   MN, TT, TB, TD of the fitted configuration);
@@ -31,8 +32,8 @@ succeeds). Arrays (n = 519 rows):
   ``solve_time_s`` (s); ``force`` (n, 36) N, ``arc_fraction`` (n, 8), ``plausible``;
 - ``fibre_names``, ``bone_dofs``, ``bone_index`` (index of the first bone DOF in Q);
 - ``provenance``: a JSON string (corpus seed and generator version, SHA-256 of the model
-  and fit parameters, :func:`config_hash`, git commit, date, cost, the frame range asked
-  for).
+  and fit parameters, :func:`~vocaltract.inversion.provenance.config_hash`, git commit,
+  date, cost, the frame range asked for).
 
 Files written before issue 16 (no ``status``, ``node_contour_max_m`` for
 ``node_distance_max``) are read as if they had them (:meth:`FitsTable.load`).
@@ -45,13 +46,11 @@ basis from such a file.
 from __future__ import annotations
 
 import dataclasses
-import datetime as _dt
 import hashlib
 import json
 import functools
 import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -60,7 +59,9 @@ import numpy as np
 
 from vocaltract.cluster import report_progress, run_tasks, worker_count
 from vocaltract.errors import ConfigError, VocalTractError
-from vocaltract.paths import CONFIG_DIR, DATA_DIR, checkout_root
+from vocaltract.inversion.provenance import (CONFIG_FILES, config_hash, fits_config_hash,
+                                             git_commit, utc_now)
+from vocaltract.paths import DATA_DIR
 
 COSTS = ("cocontraction", "force")
 DEFAULT_FITS = {c: DATA_DIR / "fits" / f"corpus_{c}.npz" for c in COSTS}
@@ -69,85 +70,9 @@ CHECKPOINT_S = 60.0
 #: The passes of ``--retry-failed``, in their default order (see the module docstring).
 RETRY_PASSES = ("backward", "forward", "cold")
 LANDMARKS = ("MN", "TT", "TB", "TD")
-#: Files whose parameters define the model and the fitter (hashed into the provenance), by
-#: the name hashed with them.
-CONFIG_FILES = {"config/model.yaml": CONFIG_DIR / "model.yaml",
-                "config/muscles.yaml": CONFIG_DIR / "muscles.yaml",
-                "config/fit.yaml": CONFIG_DIR / "fit.yaml",
-                "data/pb_geometry.yaml": DATA_DIR / "pb_geometry.yaml"}
-#: Top-level sections of :data:`CONFIG_FILES` that a corpus fit does not read, left out of
-#: :func:`config_hash`: the time integrator (a static fit never steps the model) and the
-#: settings of ``bench fit`` (its solver list and the previous fitter's).
-UNREAD_SECTIONS = {"config/model.yaml": ("integrator",),
-                   "config/fit.yaml": ("benchmark", "baseline")}
-#: Provenance value of ``config_sha256_of`` in fits whose ``config_sha256`` is
-#: :func:`config_hash` (the parameters); before it, ``config_sha256`` hashed the files' bytes.
-CONFIG_HASH_OF = "parameters"
-#: Fits made before :data:`CONFIG_HASH_OF`: the SHA-256 of their configuration files' bytes
-#: -> :func:`config_hash` of the same files. 2e80f39f...: the files of commit f83e600 (and
-#: a208480), with which data/fits/corpus_{cocontraction,force}.npz were made (2026-12-17);
-#: tests/core/test_fit_corpus.py recomputes both hashes from git.
-BYTE_HASHES = {
-    "2e80f39f53b63c4881f24a5c91182b2bbb611b6c73ab543397b6a159980af0a1":
-    "19d617b2b864ca60e829add77d568e252f46bdfe48f71ad2c80917d4d501dae8"}
 _SCALARS = ("contour_rms_m", "max_contour_dist_m", "equilibrium_residual_n",
             "relative_residual", "cost", "iterations", "solve_time_s", "node_distance_max")
 
-
-def config_parameters(texts: dict[str, str] | None = None) -> dict:
-    """The parameters of :data:`CONFIG_FILES` that a corpus fit reads: each file parsed,
-    without its :data:`UNREAD_SECTIONS`, by its name (files that do not exist are left
-    out). ``texts`` (name -> YAML text) replaces the files, e.g. with an older commit's."""
-    import yaml
-
-    if texts is None:
-        texts = {rel: path.read_text() for rel, path in CONFIG_FILES.items() if path.exists()}
-    out = {}
-    for rel, text in texts.items():
-        doc = yaml.safe_load(text)
-        if isinstance(doc, dict):
-            doc = {k: v for k, v in doc.items() if k not in UNREAD_SECTIONS.get(rel, ())}
-        out[rel] = doc
-    return out
-
-
-def config_hash(texts: dict[str, str] | None = None) -> str:
-    """SHA-256 of :func:`config_parameters` (canonical JSON: sorted keys): comments, layout
-    and the sections a fit does not read leave it unchanged, any parameter it reads
-    changes it."""
-    canonical = json.dumps(config_parameters(texts), sort_keys=True, separators=(",", ":"),
-                           default=str)
-    return hashlib.sha256(canonical.encode()).hexdigest()
-
-
-def fits_config_hash(provenance: dict) -> str | None:
-    """:func:`config_hash` of the configuration a fits table was made with, from its
-    provenance (older tables through :data:`BYTE_HASHES`); None if unknown."""
-    stored = provenance.get("config_sha256")
-    if provenance.get("config_sha256_of") == CONFIG_HASH_OF:
-        return stored
-    return BYTE_HASHES.get(stored)
-
-
-def git_commit() -> str | None:
-    """HEAD commit of the checkout (with ``+dirty`` if the tree has changes), or None outside
-    a git checkout (an installed package)."""
-    root = checkout_root()
-    if root is None:
-        return None
-    try:
-        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"],
-                              capture_output=True, text=True, timeout=10, check=True)
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
-                                "--untracked-files=no"], capture_output=True, text=True,
-                               timeout=10)
-        return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def parse_frames(spec: str | None, n: int) -> range:
@@ -280,7 +205,7 @@ def worker_state(cost: str) -> dict:
 def _result_from_row(row: dict):
     """A FitResult rebuilt from a stored row, to warm-start a resumed chain (None if the
     FitResult constructor does not take the stored fields)."""
-    from vocaltract.inversion.fit import FitResult
+    from vocaltract.inversion.observation import FitResult
     try:
         names = {f.name for f in dataclasses.fields(FitResult)}
         kw = {k: v for k, v in row.items() if k in names}
@@ -314,7 +239,7 @@ def _fit_chain(task) -> list[tuple[int, dict]]:
     (dict) or cold (``retry``: a retry pass, whose rows are stored only when they succeed).
     Returns the (index, row) of every frame; reports each frame done
     (:func:`cluster.report_progress`)."""
-    from vocaltract.inversion.fit import Observation
+    from vocaltract.inversion.observation import Observation
 
     cost, (indices, warm_row, retry) = task
     w = worker_state(cost)
@@ -458,7 +383,7 @@ def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
                     np.ascontiguousarray(corpus.parameters).tobytes()).hexdigest(),
                 "config_sha256": chash, "config_sha256_of": CONFIG_HASH_OF,
                 "config_files": list(CONFIG_FILES),
-                "git_commit": git_commit(), "date": _now(),
+                "git_commit": git_commit(), "date": utc_now(),
                 "python": platform.python_version(), "numpy": np.__version__,
                 "frame_ranges": [f"{rng.start}:{rng.stop}"],
                 "warm_start": "last successful frame of the same sentence, else cold; "
@@ -488,7 +413,7 @@ def _run_chains(table: FitsTable, chains: list, cost: str, out: Path, jobs: int 
         print(f"fit-corpus: no {what} to fit in {out}", file=sys.stderr)
         return
     where = scheduler or f"{worker_count(jobs, len(chains))} process(es)"
-    table.provenance[kind] = {"date": _now(), "jobs": where, "frames": todo,
+    table.provenance[kind] = {"date": utc_now(), "jobs": where, "frames": todo,
                               "git_commit": git_commit()}
     print(f"fit-corpus: {todo} {what} in {len(chains)} sentence chains, cost {cost}, "
           f"{where} -> {out}", file=sys.stderr)

@@ -1,6 +1,6 @@
-"""The full-space nonlinear program of one frame's static inversion (paper Sec. II A), its
-exact first and second derivatives, and its solution by a standard NLP solver (IPOPT through
-casadi).
+"""The full-space nonlinear program of one frame's static inversion (paper Sec. II A) and its
+exact first and second derivatives (:class:`FrameNLP`), for a standard NLP solver (IPOPT
+through casadi: :mod:`vocaltract.inversion.nlp_solver`).
 
 Variables (scaled so that every entry is of order one), ``x = [Q / u_Q, a / f_max, s / mm]``:
 
@@ -8,17 +8,19 @@ Variables (scaled so that every entry is of order one), ``x = [Q / u_Q, a / f_ma
   observed bony DOF have equal lower and upper bounds, unobserved ones the plausible ranges;
 - ``a`` (36,): the static active fibre forces (N), bounded to ``[0, f_max]``;
 - ``s`` (8,): the positions (m, arc length along the contour polyline) of the upper-surface
-  nodes on the observed contour curve ``C(s)`` (:class:`ContourCurve`: the contour polyline
-  with its corners rounded, so that it is smooth and within a small fraction of a
-  millimetre of the polyline that the success criterion measures), bounded to the windows
-  of ``config/fit.yaml``.
+  nodes on the observed contour curve ``C(s)``
+  (:class:`vocaltract.inversion.contour_curve.ContourCurve`: the contour polyline with its
+  corners rounded, so that it is smooth and within a small fraction of a millimetre of the
+  polyline that the success criterion measures), bounded to the windows of
+  ``config/fit.yaml``.
 
 Constraints ``g``:
 
 - ``F(Q, a) * row_scale = 0`` (ndof rows, N; rotation rows N m divided by a 20 mm arm): the
   static equilibrium of eq. (A7) at rest, ``F = G(Q) + J^T f_c(Q) - J_l(Q)^T (fv(0) a +
   K_p [l(Q) - l_rest]^+)``, evaluated by the simulator's own compiled forces
-  (:func:`vocaltract.inversion.fit._equilibrium`: the model's equations are written once);
+  (:func:`vocaltract.inversion.equilibrium.equilibrium`: the model's equations are written
+  once);
 - ``(X_k(Q) - C(s_k)) / mm`` (2 per upper node): each upper node on the contour curve. In the
   *exact* mode these rows are equalities; in the *nearest* mode they are free and their
   squares are the cost (below);
@@ -34,9 +36,9 @@ parameter ``p = (1, 0)`` (exact mode: eq. (3) or the force cost, see
 or ``(w, 1)`` (nearest mode: the upper nodes' squared distance to the contour, with the
 muscle cost at a small weight ``w`` so that the forces are unique).
 
-First derivatives: ``dF/dQ`` of :func:`vocaltract.inversion.fit._equilibrium_and_jacobian`
-(analytic on
-the tongue nodes' columns, forward differences on the bones' and in the palate contact);
+First derivatives: ``dF/dQ`` of
+:func:`vocaltract.inversion.equilibrium.equilibrium_and_jacobian` (analytic on the tongue
+nodes' columns, forward differences on the bones' and in the palate contact);
 ``dF/da = -J_l^T fv(0)`` (analytic, linear in ``a``); the contour rows ``[I, -C'(s)]``.
 
 Second derivatives (the Hessian of the Lagrangian ``L = f + lambda^T g``): the cost's and the
@@ -61,25 +63,22 @@ couplings, each fibre's DOF among themselves, the bones' rows and columns dense)
 and of the contour rows; the Hessian on the same pattern.
 """
 
-from __future__ import annotations
 
-import contextlib
-import os
-import sys
-import time
+from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from vocaltract.inversion.contour_curve import ContourCurve
+from vocaltract.inversion.equilibrium import equilibrium, equilibrium_and_jacobian
 from vocaltract.physics import bones, system
-from vocaltract.physics.model import BONE_DOFS
 from vocaltract.physics.muscles import passive_force, passive_stiffness
+
 
 #: Scales of the variables and equilibrium rows: mm, 10 mrad, the arm (m) of a torque row.
 MM = 1e-3
 ANGLE_UNIT = 1e-2
 TORQUE_ARM_M = 0.02
-#: Exact and nearest modes: the cost parameter ``p`` is ``(1, 0)`` or ``(w, 1)``.
-EXACT, NEAREST = "exact", "nearest"
 
 
 def _point_dofs(kern, bodies, nodes, offsets) -> list[np.ndarray]:
@@ -113,72 +112,6 @@ def structure(kern) -> tuple[np.ndarray, np.ndarray]:
     k[:, kern.ij:] = True
     k[kern.ij:, :] = True
     return k | k.T, jl
-
-
-class ContourCurve:
-    """The observed contour polyline (P, 2) m with every interior corner replaced by a
-    quadratic Bezier arc tangent to both segments, as a C1 curve ``C(s)`` of the polyline's
-    arc length ``s`` (m).
-
-    At vertex ``i`` the arc runs from the point at distance ``r_i`` before the vertex to the
-    point at ``r_i`` after it, with the vertex as control point; ``r_i`` is ``radius`` or
-    0.4 of the shorter adjacent segment, whichever is smaller. Along the arc the parameter
-    maps linearly to the Bezier parameter, so ``|C'(s)| = 1`` at both ends of the arc (a
-    C1 junction) and ``cos(theta/2)`` at its middle for a corner turning by ``theta``.
-    Elsewhere ``C`` is the polyline itself. The arc passes ``0.5 r sin(theta / 2)`` from the
-    vertex and at most ``0.25 r sin(theta)`` from the polyline.
-    """
-
-    def __init__(self, points: np.ndarray, radius: float):
-        p = np.asarray(points, float)
-        d = np.diff(p, axis=0)
-        seg = np.linalg.norm(d, axis=1)
-        self.points, self.unit = p, d / seg[:, None]
-        self.sigma = np.concatenate([[0.0], np.cumsum(seg)])
-        self.length = float(self.sigma[-1])
-        self.r = np.minimum(radius, 0.4 * np.minimum(seg[:-1], seg[1:]))   # (P - 2,)
-        # breakpoints: [..., sigma_i - r_i, sigma_i + r_i, ...] of the interior vertices
-        self.lo = self.sigma[1:-1] - self.r
-        self.hi = self.sigma[1:-1] + self.r
-
-    def evaluate(self, s, order: int = 0) -> np.ndarray:
-        """``C(s)`` (order 0), ``C'(s)`` (1) or ``C''(s)`` (2) for ``s`` (n,): (n, 2)."""
-        return _curve(self.points, self.unit, self.sigma, self.r, self.lo, self.hi,
-                      np.asarray(s, float), order)
-
-
-@njit(cache=True)
-def _curve(points, unit, sigma, r, lo, hi, s, order):
-    """:meth:`ContourCurve.evaluate` on the curve's arrays (n, 2)."""
-    n = s.size
-    out = np.zeros((n, 2))
-    length = sigma[-1]
-    nseg = unit.shape[0]
-    for i in range(n):
-        si = min(max(s[i], 0.0), length)
-        j = np.searchsorted(lo, si, side="right") - 1          # last corner starting <= s
-        if j >= 0 and si < hi[j]:
-            rr = r[j]
-            t = (si - lo[j]) / (2.0 * rr)
-            dt = 1.0 / (2.0 * rr)
-            for c in range(2):
-                v = points[j + 1, c]
-                a = v - rr * unit[j, c]
-                b = v + rr * unit[j + 1, c]
-                if order == 0:
-                    out[i, c] = (1 - t) ** 2 * a + 2 * t * (1 - t) * v + t ** 2 * b
-                elif order == 1:
-                    out[i, c] = 2.0 * ((1 - t) * (v - a) + t * (b - v)) * dt
-                else:
-                    out[i, c] = 2.0 * (a - 2.0 * v + b) * dt * dt
-        else:
-            k = min(max(np.searchsorted(sigma, si, side="right") - 1, 0), nseg - 1)
-            for c in range(2):
-                if order == 0:
-                    out[i, c] = points[k, c] + (si - sigma[k]) * unit[k, c]
-                elif order == 1:
-                    out[i, c] = unit[k, c]
-    return out
 
 
 @njit(cache=True)
@@ -402,13 +335,13 @@ class FrameNLP:
 
     def _forces(self, d: dict) -> dict:
         if "F" not in d:
-            from vocaltract.inversion.fit import _equilibrium
-            d["F"] = _equilibrium(self.k, d["q"], d["a"])
+            d["F"] = equilibrium(self.k, d["q"], d["a"])
         return d
 
     def _jacobians(self, d: dict) -> dict:
         if "K" not in d:
-            d["F"], d["K"] = _jacobian(self.k, d["q"], d["a"], self.fitter.fd_steps)
+            d["F"], d["K"] = equilibrium_and_jacobian(self.k, d["q"], d["a"],
+                                                      self.fitter.fd_steps)
             d["jl"] = system.fibre_jacobian(self.k, d["q"])
         return d
 
@@ -520,7 +453,7 @@ class FrameNLP:
         big = float(np.max(np.abs(mu)))
         if big > 0.0:
             t = self.hessian_step / big
-            _, kq = _jacobian(k, q + t * mu, a, fit.fd_steps)
+            _, kq = equilibrium_and_jacobian(k, q + t * mu, a, fit.fd_steps)
             _hessian_equilibrium(h, d["K"], kq, t, d["jl"], system.fibre_jacobian(k, q + t * mu),
                                  qu, self._fv_fmax)
         # cost (per scaled variable)
@@ -541,7 +474,8 @@ class FrameNLP:
                     cross = 2.0 * c * dr_a[:, None] * jr
                     h[self.sa, self.sq] += cross
                     h[self.sq, self.sa] += cross.T
-                    _, kx = _jacobian(k, q, a + 2.0 * c * r * dr_l / fit.fv0, fit.fd_steps)
+                    _, kx = equilibrium_and_jacobian(k, q, a + 2.0 * c * r * dr_l / fit.fv0,
+                                                     fit.fd_steps)
                     dk = d["K"] - kx
                     h[self.sq, self.sq] += 0.5 * (dk + dk.T) * quq
         # segment rows: 2 lam ((J_b - J_a)^T (J_b - J_a) + (p_b - p_a) . d2(p_b - p_a)); the
@@ -572,189 +506,3 @@ class FrameNLP:
             diag_s += w * ((dc ** 2).sum(1) - (e * d2c).sum(1))
         h[self.ss, self.ss] += np.diag(diag_s)
         return h.ravel()[self.hess_sparse.flat]
-
-
-def _jacobian(kern, q, a, steps):
-    from vocaltract.inversion.fit import _equilibrium_and_jacobian
-    return _equilibrium_and_jacobian(kern, q, a, steps)
-
-
-# ---------------------------------------------------------------------- casadi bindings
-def _callback_class():
-    import casadi
-
-    class Callback(casadi.Callback):
-        """A casadi Function evaluated by ``fn(inputs) -> outputs`` on numpy arrays (the
-        raw nonzero buffers, no copies), with an optional Jacobian ``(sparsities, fn)``: one
-        output per (output, input) pair, e.g. ``[d out0 / d in0, d out0 / d in1]``."""
-
-        def __init__(self, name, sp_in, sp_out, fn, jac=None, opts=None):
-            casadi.Callback.__init__(self)
-            self._sp_in, self._sp_out, self._fn, self._jac = sp_in, sp_out, fn, jac
-            self._keep = []
-            self.construct(name, opts or {})
-
-        def get_n_in(self):
-            return len(self._sp_in)
-
-        def get_n_out(self):
-            return len(self._sp_out)
-
-        def get_sparsity_in(self, i):
-            return self._sp_in[i]
-
-        def get_sparsity_out(self, i):
-            return self._sp_out[i]
-
-        def has_eval_buffer(self):
-            return True
-
-        def eval_buffer(self, arg, res):
-            args = [None if v is None else np.frombuffer(v, dtype=np.float64) for v in arg]
-            for buf, value in zip(res, self._fn(args)):
-                if buf is not None:
-                    np.frombuffer(buf, dtype=np.float64)[:] = value
-            return 0
-
-        def has_jacobian(self):
-            return self._jac is not None
-
-        def get_jacobian(self, name, inames, onames, opts):
-            sp, fn = self._jac
-            cb = Callback(name, list(self._sp_in) + list(self._sp_out), sp, fn, opts=opts)
-            self._keep.append(cb)
-            return cb
-
-    return Callback
-
-
-class Solver:
-    """The casadi ``nlpsol`` of a :class:`FrameNLP` with the derivatives of the module
-    docstring: ``name`` "ipopt" (exact Hessian or ``hessian: limited-memory``) or
-    "sqpmethod" (casadi's SQP with a QP solver); ``options`` for casadi/the solver (dotted
-    ``ipopt.*`` keys for IPOPT). The functions are built once; :meth:`solve` takes the
-    bounds and the start point of each frame."""
-
-    def __init__(self, nlp: FrameNLP, name: str, options: dict):
-        import casadi
-
-        self.nlp, self.name = nlp, name
-        Callback = _callback_class()
-        dense = casadi.Sparsity.dense
-        nx, ng = nlp.nx, nlp.ng
-        jac_sp = nlp.jac_sparse.casadi()
-        keep = []
-
-        def cb(*args, **kw):
-            out = Callback(*args, **kw)
-            keep.append(out)
-            return out
-        f = cb("f", [dense(nx, 1), dense(2, 1)], [dense(1, 1)],
-               lambda a: [nlp.objective(a[0], a[1])],
-               jac=([dense(1, nx), dense(1, 2)],
-                    lambda a: [nlp.gradient(a[0], a[1]), nlp.objective_terms(a[0])]))
-        g = cb("g", [dense(nx, 1)], [dense(ng, 1)], lambda a: [nlp.constraints(a[0])],
-               jac=([jac_sp], lambda a: [nlp.constraint_jacobian(a[0])[1]]))
-        x = casadi.MX.sym("x", nx)
-        p = casadi.MX.sym("p", 2)
-        opts = {"print_time": False, "calc_lam_p": False, "bound_consistency": False}
-        opts.update(options)
-        hess = options.get("ipopt.hessian_approximation", "exact") == "exact" and \
-            options.get("hessian_approximation", "exact") == "exact"
-        if name == "ipopt":
-            opts["grad_f"] = cb("grad_f", [dense(nx, 1), dense(2, 1)],
-                                [dense(1, 1), dense(nx, 1)],
-                                lambda a: [nlp.objective(a[0], a[1]), nlp.gradient(a[0], a[1])])
-            opts["jac_g"] = cb("jac_g", [dense(nx, 1), dense(2, 1)], [dense(ng, 1), jac_sp],
-                               lambda a: nlp.constraint_jacobian(a[0]))
-            if hess:
-                opts["hess_lag"] = cb(
-                    "hess_lag", [dense(nx, 1), dense(2, 1), dense(1, 1), dense(ng, 1)],
-                    [nlp.hess_sparse.casadi()],
-                    lambda a: [nlp.hessian(a[0], a[1], float(a[2][0]), a[3])])
-        else:
-            opts["jac_fg"] = cb(
-                "jac_fg", [dense(nx, 1), dense(2, 1)],
-                [dense(1, 1), dense(nx, 1), dense(ng, 1), jac_sp],
-                lambda a: [nlp.objective(a[0], a[1]), nlp.gradient(a[0], a[1]),
-                           *nlp.constraint_jacobian(a[0])])
-            if hess:
-                full = _full_pattern(nlp.hess_sparse)
-                opts["hess_lag"] = cb(
-                    "hess_lag", [dense(nx, 1), dense(2, 1), dense(1, 1), dense(ng, 1)],
-                    [full.casadi()],
-                    lambda a: [_unfold(nlp, full, nlp.hessian(a[0], a[1], float(a[2][0]),
-                                                              a[3]))])
-        self._keep = keep
-        self.reset_totals()
-        # qpOASES prints its banner on stdout (IPOPT's is off: option sb)
-        self._quiet = _banner_to_stderr if name != "ipopt" else contextlib.nullcontext
-        with self._quiet():
-            self.function = casadi.nlpsol(f"fit_{name}", name,
-                                          {"x": x, "p": p, "f": f(x, p), "g": g(x)}, opts)
-
-    def reset_totals(self) -> None:
-        """Zero :attr:`totals`: casadi's wall-clock timers of the model functions
-        (``t_wall_nlp_*``, s), the solves' wall time (``t_wall_total``) and the iterations,
-        summed over the solves since."""
-        self.totals = {}
-
-    def solve(self, x0, lbx, ubx, lbg, ubg, p, lam_x0=None, lam_g0=None) -> dict:
-        """One solve; returns ``x``, ``lam_x``, ``lam_g`` (numpy), ``f``, the solver's
-        ``status`` string, ``success`` and ``iterations``."""
-        kw = {} if lam_x0 is None else {"lam_x0": lam_x0, "lam_g0": lam_g0}
-        t0 = time.perf_counter()
-        with self._quiet():
-            sol = self.function(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p, **kw)
-        self.totals["t_wall_total"] = self.totals.get("t_wall_total", 0.0) + \
-            time.perf_counter() - t0
-        st = self.function.stats()
-        for key, v in st.items():
-            if key.startswith("t_wall_"):
-                self.totals[key] = self.totals.get(key, 0.0) + float(v)
-        self.totals["iterations"] = self.totals.get("iterations", 0.0) + \
-            float(st.get("iter_count", 0))
-        return {"x": np.asarray(sol["x"]).ravel(), "lam_x": np.asarray(sol["lam_x"]).ravel(),
-                "lam_g": np.asarray(sol["lam_g"]).ravel(), "f": float(sol["f"]),
-                "status": str(st.get("return_status", "")), "success": bool(st["success"]),
-                "iterations": int(st.get("iter_count", 0))}
-
-
-@contextlib.contextmanager
-def _banner_to_stderr():
-    """Send what the bundled C++ libraries print on the process's stdout (IPOPT's and
-    qpOASES's banners) to stderr, so that a ``--json`` command's stdout stays one JSON
-    object."""
-    try:
-        out = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):       # no real stdout (e.g. captured)
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(out)
-    try:
-        os.dup2(sys.stderr.fileno(), out)
-        yield
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, out)
-        os.close(saved)
-
-
-def _full_pattern(upper: Sparse) -> Sparse:
-    pat = np.zeros(upper.shape, bool)
-    pat[upper.rows, upper.cols] = True
-    return Sparse(pat | pat.T)
-
-
-def _unfold(nlp: FrameNLP, full: Sparse, upper_values: np.ndarray) -> np.ndarray:
-    """The full symmetric Hessian's nonzeros from the upper triangle's."""
-    h = np.zeros(full.shape)
-    h.ravel()[nlp.hess_sparse.flat] = upper_values
-    h = h + np.triu(h, 1).T
-    return h.ravel()[full.flat]
-
-
-def bone_index(kern, name: str) -> int:
-    """Index in ``Q`` of the bony DOF ``name``."""
-    return kern.ij + BONE_DOFS.index(name)

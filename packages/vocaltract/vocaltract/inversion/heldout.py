@@ -70,7 +70,7 @@ def draw_samples(n: int = DEFAULT_N, seed: int = DEFAULT_SEED,
 def _observation(task, w: dict):
     from vocaltract.physics import maeda
     from vocaltract.inversion.corpus import CorpusFrame
-    from vocaltract.inversion.fit import Observation
+    from vocaltract.inversion.observation import Observation
 
     kind, key, held = task
     if kind == "corpus":
@@ -150,7 +150,7 @@ def run_heldout(n: int = DEFAULT_N, seed: int = DEFAULT_SEED, cost: str = "cocon
 
     from vocaltract.cluster import run_tasks, worker_count
     from vocaltract.inversion.fit import COSTS
-    from vocaltract.inversion.fit_corpus import _now, config_hash, git_commit
+    from vocaltract.inversion.provenance import config_hash, git_commit, utc_now
 
     if cost not in COSTS:
         raise ConfigError(f"unknown cost {cost!r}; expected one of {COSTS}")
@@ -172,7 +172,7 @@ def run_heldout(n: int = DEFAULT_N, seed: int = DEFAULT_SEED, cost: str = "cocon
             "mann_whitney_p": {key: _mann_whitney(by, key, mannwhitneyu)
                                for key in ("contour_rms_m", "max_contour_dist_m")},
             "wall_time_s": time.monotonic() - t0,
-            "jobs": scheduler or worker_count(jobs, len(tasks)), "date": _now(),
+            "jobs": scheduler or worker_count(jobs, len(tasks)), "date": utc_now(),
             "git_commit": commit, "config_sha256": config_hash(), "per_frame": rows}
 
 

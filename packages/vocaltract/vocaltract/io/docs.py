@@ -86,14 +86,14 @@ def _dist(d, scale=1e3, fmt=".2f", keys=("median", "p95", "max")) -> str:
 
 
 def _statuses(counts: dict) -> str:
-    from vocaltract.inversion.fit import STATUSES
+    from vocaltract.inversion.observation import STATUSES
     return " / ".join(str(counts.get(s, 0)) for s in STATUSES)
 
 
 def _fits_table() -> str:
     """The corpus fits of both costs (data/fits/corpus_{cost}.npz): success, statuses, node
     distances, shape figures, residuals, solve and wall times, provenance."""
-    from vocaltract.inversion.fit import STATUSES
+    from vocaltract.inversion.observation import STATUSES
     from vocaltract.inversion.fit_corpus import DEFAULT_FITS, FitsTable
 
     tables = {c: FitsTable.load(DEFAULT_FITS[c]) for c in COSTS}
@@ -134,7 +134,7 @@ def _heldout_table() -> str:
     """The held-out check of both costs (data/fits/heldout_{cost}.json)."""
     import json
 
-    from vocaltract.inversion.fit import STATUSES
+    from vocaltract.inversion.observation import STATUSES
     from vocaltract.paths import DATA_DIR
 
     docs = {c: json.loads((DATA_DIR / "fits" / f"heldout_{c}.json").read_text())

@@ -111,7 +111,7 @@ def cmd_experiments(args) -> int:
     from vocaltract.physics.model import Model
     from vocaltract.analysis.experiments import (ablations, additivity, bootstrap, commands,
                                                  costs, dynamics, fibres, report)
-    from vocaltract.inversion.fit_corpus import _now, git_commit
+    from vocaltract.inversion.provenance import git_commit, utc_now
     from vocaltract.analysis.experiments.common import Context, load_config
 
     modules = {"commands": commands, "fibres": fibres, "additivity": additivity,
@@ -154,7 +154,7 @@ def cmd_experiments(args) -> int:
             status = 1
             continue
         entry.update(status="done", run_time_s=time.monotonic() - t0, quick=args.quick,
-                     provenance={"git_commit": commit, "date": _now(), "command": command})
+                     provenance={"git_commit": commit, "date": utc_now(), "command": command})
         entries[name] = entry
         print(f"experiments: {name} done in {entry['run_time_s']:.0f} s", file=sys.stderr)
     if args.damping_sweep and "dynamics" in entries:   # its own entry: Figs. 8-10 stay
