@@ -3,9 +3,10 @@
 :func:`checked_cocontraction`): the paper looks "in the space of the residual factors (the
 factors not already included in the set of jaw, tongue, and larynx commands)" for "a
 direction of lambda change which resulted in an increase in force in each of the modeled
-muscles", and notes that it stiffens "without movement". Here the residual space is the orthogonal complement of the six command
-directions, and the condition is on every fibre's static force, linearised at the mean
-posture (the posture following lambda: the activations' Jacobian :func:`static_jacobians`):
+muscles", and notes that it stiffens "without movement". Here the residual space is the
+orthogonal complement of the six command directions, and the condition is on every fibre's
+static force, linearised at the mean posture (the posture following lambda: the
+activations' Jacobian :func:`static_jacobians`):
 every activation rises along the direction, every fibre is active at 25 %, none is past
 f_max and none shorter than half its rest length at 100 % (LPs, scipy HiGHS), with the least
 linearised movement (the largest displacement of a tongue node or a bone point, bones
@@ -350,7 +351,8 @@ BONE_MOTION_WEIGHT = 3.0
 COCONTRACTION_ITERATIONS = 4
 
 
-def checked_cocontraction(model, mean: np.ndarray, q_mean: np.ndarray, commands: np.ndarray, say):
+def checked_cocontraction(model, mean: np.ndarray, q_mean: np.ndarray, commands: np.ndarray,
+                          say):
     """The cocontraction direction of ``commands`` (6, 36) at the mean posture, checked on
     the nonlinear model: :func:`cocontraction_direction` on the activation and motion
     Jacobians at ``q_mean`` (bone points weighted by :data:`BONE_MOTION_WEIGHT`; fibres not

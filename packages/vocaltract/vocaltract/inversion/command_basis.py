@@ -14,8 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vocaltract.control.commands import ALL_COMMANDS, COMMANDS, CommandBasis
-from vocaltract.inversion.cocontraction import (COCONTRACTION_CHECK_LEVELS,
-                                                CocontractionDirection, checked_cocontraction)
+from vocaltract.inversion.cocontraction import CocontractionDirection, checked_cocontraction
 from vocaltract.inversion.factors import (IDENTIFY_AMPLITUDE_SD, PAPER_VARIANCE,
                                           TONGUE_COMMANDS, FactorAnalysis, bony_predictors,
                                           identify_tongue_commands, static_posture,
@@ -27,7 +26,7 @@ class DerivedBasis:
     """The basis plus the diagnostics ``derive-commands`` reports: the cocontraction
     direction's derivation (:class:`CocontractionDirection`), the walk to its 100 % level
     (:func:`vocaltract.inversion.cocontraction.cocontraction_path`) and the tensions at
-    neutral and at :data:`COCONTRACTION_CHECK_LEVELS`
+    neutral and at :data:`vocaltract.inversion.cocontraction.COCONTRACTION_CHECK_LEVELS`
     (:func:`vocaltract.inversion.cocontraction.cocontraction_levels`)."""
 
     basis: CommandBasis

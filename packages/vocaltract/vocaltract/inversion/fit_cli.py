@@ -314,10 +314,6 @@ def print_fit_bench(result: dict) -> None:
         print(f"  frame {f['frame']}: {f['status']}: {f['message']}")
 
 
-def _mm(value) -> str:
-    return "n/a" if value is None else f"{1e3 * value:.3f} mm"
-
-
 def register(subparsers) -> None:
     p = subparsers.add_parser("fit-frame", help="fit lambdas and configuration to one frame")
     p.add_argument("frame", metavar="FRAME.json", help="observed frame (see module doc)")

@@ -74,7 +74,6 @@ _SCALARS = ("contour_rms_m", "max_contour_dist_m", "equilibrium_residual_n",
             "relative_residual", "cost", "iterations", "solve_time_s", "node_distance_max")
 
 
-
 def parse_frames(spec: str | None, n: int) -> range:
     """``A:B`` (Python slice semantics, either side optional) -> range of frame indices."""
     if spec is None:

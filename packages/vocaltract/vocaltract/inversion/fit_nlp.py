@@ -63,7 +63,6 @@ couplings, each fibre's DOF among themselves, the bones' rows and columns dense)
 and of the contour rows; the Hessian on the same pattern.
 """
 
-
 from __future__ import annotations
 
 import numpy as np
@@ -73,7 +72,6 @@ from vocaltract.inversion.contour_curve import ContourCurve
 from vocaltract.inversion.equilibrium import equilibrium, equilibrium_and_jacobian
 from vocaltract.physics import bones, system
 from vocaltract.physics.muscles import passive_force, passive_stiffness
-
 
 #: Scales of the variables and equilibrium rows: mm, 10 mrad, the arm (m) of a torque row.
 MM = 1e-3
