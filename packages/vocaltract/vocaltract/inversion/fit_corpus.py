@@ -59,8 +59,8 @@ import numpy as np
 
 from vocaltract.cluster import report_progress, run_tasks, worker_count
 from vocaltract.errors import ConfigError, VocalTractError
-from vocaltract.inversion.provenance import (CONFIG_FILES, config_hash, fits_config_hash,
-                                             git_commit, utc_now)
+from vocaltract.inversion.provenance import (CONFIG_FILES, CONFIG_HASH_OF, config_hash,
+                                             fits_config_hash, git_commit, utc_now)
 from vocaltract.paths import DATA_DIR
 
 COSTS = ("cocontraction", "force")
