@@ -85,11 +85,11 @@ from dataclasses import replace
 import numpy as np
 
 from vocaltract.errors import ConfigError
-from vocaltract.inversion.fit_nlp import FrameNLP
+from vocaltract.inversion.fit_nlp import MM, FrameNLP
 from vocaltract.inversion.fit_parameters import load_fit_parameters
 from vocaltract.inversion.nlp_solver import Solver
 from vocaltract.inversion.observation import (FitInputError, FitResult, Observation,
-                                              polyline_distances)
+                                              polyline_distances, surface_coordinates)
 from vocaltract.physics import maeda, system
 from vocaltract.physics.model import BONE_DOFS
 
@@ -251,17 +251,20 @@ class Fitter:
         raise FitInputError(f"no jaw pose puts the incisor at {target.tolist()} m")
 
     # ------------------------------------------------------------------ the program
-    def _program(self):
-        """The frame program (:class:`vocaltract.inversion.fit_nlp.FrameNLP`), built once."""
-        if getattr(self, "_nlp", None) is None:
-            self._nlp = FrameNLP(self)
-            self._solvers = {}
-        return self._nlp
+    def _program(self, points: int = 0):
+        """The frame program (:class:`vocaltract.inversion.fit_nlp.FrameNLP`) of the
+        contour (``points`` 0) or of ``points`` observed points, built once each."""
+        if getattr(self, "_nlps", None) is None:
+            self._nlps, self._solvers = {}, {}
+        if points not in self._nlps:
+            self._nlps[points] = FrameNLP(self, points)
+        return self._nlps[points]
 
-    def _solver(self, warm: bool):
-        """The casadi solver of the variant (cold or warm-start options), built once."""
-        nlp = self._program()
-        if warm not in self._solvers:
+    def _solver(self, nlp, warm: bool):
+        """The casadi solver of the variant for the program ``nlp`` (cold or warm-start
+        options), built once."""
+        key = (nlp.n_points, warm)
+        if key not in self._solvers:
             v = self.params["solver"]["variants"][self.solver_name]
             opts = dict(v.get("options") or {})
             if warm:
@@ -272,8 +275,8 @@ class Fitter:
                 opts["ipopt.sb"] = "yes"
             else:
                 opts.update(print_iteration=False, print_header=False, print_status=False)
-            self._solvers[warm] = Solver(nlp, v["name"], opts)
-        return self._solvers[warm]
+            self._solvers[key] = Solver(nlp, v["name"], opts)
+        return self._solvers[key]
 
     def observed_bones(self, obs: Observation) -> dict[int, float]:
         """The bony DOF an observation fixes, ``{index in Q: value}`` (m, rad): the jaw's two
@@ -292,12 +295,53 @@ class Fitter:
             fixed[k.il] = obs.larynx_height
         return fixed
 
-    def _frame(self, obs: Observation, cost: str) -> dict:
+    def _frame(self, obs: Observation, cost: str, warm: FitResult | None = None) -> dict:
         """Bounds of the program for ``obs`` (scaled units), the observed bony DOF and the
-        contour, after loading the frame into the program."""
+        contour (or points), after loading the frame into its program. Observed points:
+        their material coordinates are held at ``warm``'s when it has them for the same
+        names (a session's points, found once), else free on the upper surface."""
         k = self.model.kernel
+        if obs.points is not None:
+            return self._points_frame(obs, cost, warm)
         nlp = self._program()
         nlp.set_frame(obs.contour, cost)
+        frame = self._bounds(nlp, obs)
+        lo, hi = frame["lbx"], frame["ubx"]
+        c = self.params["contour"]
+        length = nlp.length
+        s_lo, s_hi = np.zeros(nlp.ns), np.full(nlp.ns, length)
+        s_lo[0], s_hi[0] = np.array(c["first_node_fraction"], float) * length
+        s_lo[-1], s_hi[-1] = np.array(c["last_node_fraction"], float) * length
+        lo[nlp.ss], hi[nlp.ss] = s_lo / MM, s_hi / MM
+        gap = self.rest_gap * float(c["min_gap_fraction_of_rest"]) * length / self.rest_length
+        frame["lbg"][nlp.r_ord], frame["ubg"][nlp.r_ord] = gap / MM, np.inf
+        frame.update(cost=cost, contour=nlp.contour, sigma=nlp.sigma, length=length)
+        return frame
+
+    def _points_frame(self, obs: Observation, cost: str, warm: FitResult | None) -> dict:
+        """:meth:`_frame` of an observation of points."""
+        names = tuple(obs.points)
+        nlp = self._program(len(names))
+        nlp.set_points(np.array([obs.points[n] for n in names]), cost)
+        frame = self._bounds(nlp, obs)
+        last = nlp.up.size // 2 - 1
+        held = warm is not None and tuple(warm.point_names) == names and \
+            np.all(np.isfinite(warm.point_arc))
+        if held:
+            u0 = np.asarray(warm.point_arc, float)
+            frame["lbx"][nlp.ss] = frame["ubx"][nlp.ss] = u0
+        else:
+            q0 = warm.q if warm is not None and warm.q is not None else self.q_rest
+            u0 = surface_coordinates(self.model.node_positions_q(q0)[self.upper],
+                                     nlp.observed)
+            frame["lbx"][nlp.ss], frame["ubx"][nlp.ss] = 0.0, float(last)
+        frame.update(cost=cost, contour=None, names=names, u0=u0, held=held)
+        return frame
+
+    def _bounds(self, nlp, obs: Observation) -> dict:
+        """The bounds of ``nlp``'s variables and rows that do not depend on the kind of
+        observation (bones, forces, segments), scaled; the observed bony DOF."""
+        k = self.model.kernel
         fixed = self.observed_bones(obs)
         lo, hi = np.full(nlp.nx, -np.inf), np.full(nlp.nx, np.inf)
         for n, (a, b) in self.bone_bounds.items():
@@ -314,54 +358,51 @@ class Fitter:
                                     "hyoid height within the plausible range (config/fit.yaml "
                                     "hyoid_larynx, plausible.hyoid_dy_m)")
         lo[nlp.sa], hi[nlp.sa] = 0.0, k.f_max
-        c = self.params["contour"]
-        length = nlp.length
-        s_lo, s_hi = np.zeros(nlp.ns), np.full(nlp.ns, length)
-        s_lo[0], s_hi[0] = np.array(c["first_node_fraction"], float) * length
-        s_lo[-1], s_hi[-1] = np.array(c["last_node_fraction"], float) * length
-        lo[nlp.ss], hi[nlp.ss] = s_lo, s_hi
         lo, hi = lo / nlp.unit, hi / nlp.unit
-        gap = self.rest_gap * float(c["min_gap_fraction_of_rest"]) * length / self.rest_length
         lbg, ubg = np.zeros(nlp.ng), np.zeros(nlp.ng)
-        lbg[nlp.r_ord], ubg[nlp.r_ord] = gap / nlp.unit[-1], np.inf
-        lbg[nlp.r_seg] = (float(c["min_segment_length_m"]) / nlp.unit[-1]) ** 2
+        lbg[nlp.r_seg] = (float(self.params["contour"]["min_segment_length_m"]) / MM) ** 2
         ubg[nlp.r_seg] = np.inf
         return {"lbx": lo, "ubx": hi, "lbg": lbg, "ubg": ubg, "fixed": fixed, "obs": obs,
-                "cost": cost, "contour": nlp.contour, "sigma": nlp.sigma, "length": length}
+                "nlp": nlp}
 
     def _start(self, frame: dict, warm: FitResult | None):
         """Start point (scaled) and multipliers: the previous frame's solution (``warm``;
         its multipliers when it has the solver's own state, from a fit of the same mode),
         else the rest configuration with every force at 2 % of f_max and the rest node
         fractions."""
-        nlp = self._program()
+        nlp = frame["nlp"]
         k = self.model.kernel
         lam = None
-        if warm is not None and warm.q is not None and np.shape(warm.q) == (k.ndof,) and \
-                np.all(np.isfinite(warm.q)) and len(warm.arc_fraction) == nlp.ns and \
+        points = frame["contour"] is None
+        same = tuple(warm.point_names) == frame["names"] if points and warm is not None \
+            else warm is not None and len(warm.arc_fraction) == nlp.ns
+        if same and warm.q is not None and np.shape(warm.q) == (k.ndof,) and \
+                np.all(np.isfinite(warm.q)) and \
                 warm.status in ("optimal", "feasible", "approximate"):
             a0 = warm.force if np.size(warm.force) == k.n_fibres else \
                 self.forces_from_lambda(warm.q, warm.lam)
-            x0 = nlp.pack(warm.q, a0, np.asarray(warm.arc_fraction) * frame["length"])
+            s0 = frame["u0"] if points else np.asarray(warm.arc_fraction) * frame["length"]
+            x0 = nlp.pack(warm.q, a0, s0)
             st = warm.solver_state
             if isinstance(st, dict) and st.get("solver") == self.solver_name and \
                     st.get("mode") == "exact" and st["lam_g"].size == nlp.ng:
                 lam = (st["lam_x"], st["lam_g"])
         else:
-            x0 = nlp.pack(self.q_rest, 0.02 * k.f_max, self.rest_fraction * frame["length"])
+            s0 = frame["u0"] if points else self.rest_fraction * frame["length"]
+            x0 = nlp.pack(self.q_rest, 0.02 * k.f_max, s0)
         return np.clip(x0, frame["lbx"], frame["ubx"]), lam
 
     def _solve(self, frame: dict, mode: str, x0: np.ndarray, lam) -> dict:
         """One solve of the program in ``mode`` ("exact" | "nearest") from ``x0`` (with
         multipliers ``lam`` = (lam_x, lam_g): the warm-start options)."""
-        nlp = self._program()
+        nlp = frame["nlp"]
         lbg, ubg = frame["lbg"].copy(), frame["ubg"].copy()
         if mode == "exact":
             p = np.array([1.0, 0.0])
         else:
             lbg[nlp.r_sp], ubg[nlp.r_sp] = -np.inf, np.inf
             p = np.array([float(self.params["solver"]["nearest_cost_weight"]), 1.0])
-        solver = self._solver(lam is not None)
+        solver = self._solver(nlp, lam is not None)
         kw = {} if lam is None else {"lam_x0": lam[0], "lam_g0": lam[1]}
         sol = solver.solve(x0, frame["lbx"], frame["ubx"], lbg, ubg, p, **kw)
         sol["mode"] = mode
@@ -391,7 +432,7 @@ class Fitter:
             raise FitInputError(f"unknown cost {cost!r}; expected one of {COSTS}")
         obs.validate(self.model, self.params)
         start = time.perf_counter()
-        frame = self._frame(obs, cost)
+        frame = self._frame(obs, cost, warm)
         x0, lam = self._start(frame, warm)
         sol = self._solve(frame, "exact", x0, lam)
         res = self.assess(frame, sol)
@@ -437,11 +478,13 @@ class Fitter:
         (``at_f_max``) and those with a segment at its minimum length
         (``short_segments``), and the solver's status."""
         obs.validate(self.model, self.params)
+        if obs.points is not None:
+            raise FitInputError("fit-audit takes contours; this observation has points")
         frame = self._frame(obs, self.cost)
         x0, _ = self._start(frame, warm)
         sol = self._solve(frame, "nearest", x0, None)
         res = self.assess(frame, sol)
-        nlp = self._program()
+        nlp = frame["nlp"]
         k = self.model.kernel
         d = polyline_distances(self.model.node_positions_q(res.q)[self.upper],
                                frame["contour"])
@@ -462,18 +505,23 @@ class Fitter:
         ``success`` and ``status`` of the solver) for ``frame`` (of :meth:`_frame`), judged
         by the paper's criterion (module docstring); every figure is recomputed from the
         fitted ``lambda``, ``Q`` and the observation."""
-        nlp = self._program()
+        nlp = frame["nlp"]
         k = self.model.kernel
         q, a_raw, s = nlp.unpack(sol["x"])
         a = np.clip(a_raw, 0.0, k.f_max)
         lam = self.lambda_from_forces(q, a)
         res, rel = self.residual_terms(q, lam)
         length, _ = system.fibre_kinematics(k, q, np.zeros(k.ndof))
-        contour, sigma = frame["contour"], frame["sigma"]
-        x_up = self.model.node_positions_q(q)[self.upper]
-        node = polyline_distances(x_up, contour)
-        covered = (sigma >= s[0] - 1e-12) & (sigma <= s[-1] + 1e-12)
-        dist = polyline_distances(contour[covered], x_up) if covered.sum() else node
+        contour = frame["contour"]
+        if contour is None:          # observed points: each from its material point X(u)
+            node = np.linalg.norm(nlp.point_positions(q, s)[0] - nlp.observed, axis=1)
+            dist = node
+        else:
+            sigma = frame["sigma"]
+            x_up = self.model.node_positions_q(q)[self.upper]
+            node = polyline_distances(x_up, contour)
+            covered = (sigma >= s[0] - 1e-12) & (sigma <= s[-1] + 1e-12)
+            dist = polyline_distances(contour[covered], x_up) if covered.sum() else node
         bones, bad = self.check_plausible(q, hyoid_follows_larynx=self._hyoid_follows(frame))
         p = self.params
         tol = float(p["equilibrium"]["relative_tolerance"])
@@ -494,7 +542,10 @@ class Fitter:
         if missed:
             problems.append(f"observed bones not met: {', '.join(missed)}")
         if not float(node.max()) <= node_tol:
-            problems.append(f"upper node {1e3 * node.max():.3f} mm from the contour "
+            what = "upper node" if contour is not None else \
+                f"point {frame['names'][int(np.argmax(node))]}"
+            problems.append(f"{what} {1e3 * node.max():.3f} mm from the "
+                            f"{'contour' if contour is not None else 'model point'} "
                             f"(> {1e3 * node_tol:.1f} mm)")
         success = not problems
         equilibrium = rel <= tol and not missed
@@ -521,6 +572,8 @@ class Fitter:
             max_contour_dist_m=float(np.max(dist)), equilibrium_residual_n=res,
             relative_residual=rel, cost_name=frame["cost"], cost=cost,
             iterations=int(sol.get("iterations", 0)), solve_time_s=0.0, force=a,
-            arc_fraction=s / frame["length"], status=status,
-            node_distance_max=float(node.max()), bones=bones, plausible=not bad,
-            implausible=bad, solver_state=state)
+            arc_fraction=s / frame["length"] if contour is not None else np.zeros(0),
+            status=status, node_distance_max=float(node.max()), bones=bones,
+            plausible=not bad, implausible=bad, solver_state=state,
+            **({} if contour is not None else
+               {"point_names": frame["names"], "point_arc": s, "point_distances_m": node}))

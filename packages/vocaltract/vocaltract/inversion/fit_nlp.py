@@ -128,10 +128,11 @@ def _segment_terms(pos, pjac, seg_a, seg_b, loc_pt, loc_c, loc_w):
 
 
 @njit(cache=True)
-def _jacobian_values(K, jl, eq_scale, fa_scale, dc, sp_rows, sp_cols, jac0, loc, dv,
+def _jacobian_values(K, jl, eq_scale, fa_scale, sp_val, sp_rows, sp_cols, jac0, loc, dv,
                      loc_dof, seg_row0, flat):
     """The nonzeros (``flat`` order) of ``dg/dx`` from ``dF/dQ`` (nq, nq), ``J_l``
-    (na, nq), the curve's tangents ``dc`` (ns, 2) and the segments' terms."""
+    (na, nq), the observation rows' variable entries ``sp_val`` at (``sp_rows``,
+    ``sp_cols``) and the segments' terms."""
     jac = jac0.copy()
     nq, na = K.shape[0], jl.shape[0]
     for i in range(nq):
@@ -139,9 +140,8 @@ def _jacobian_values(K, jl, eq_scale, fa_scale, dc, sp_rows, sp_cols, jac0, loc,
             jac[i, j] = K[i, j] * eq_scale[i, j]
         for m in range(na):
             jac[i, nq + m] = jl[m, i] * fa_scale[i, m]
-    dcf = dc.ravel()
     for t in range(sp_rows.size):
-        jac[sp_rows[t], sp_cols[t]] = -dcf[t]
+        jac[sp_rows[t], sp_cols[t]] = sp_val[t]
     for j in range(dv.shape[0]):
         for u in range(6):
             jac[seg_row0 + j, loc_dof[j, u]] += 2.0 * (dv[j, 0] * loc[j, 0, u]
@@ -215,21 +215,28 @@ class Sparse:
 
 class FrameNLP:
     """The program of the module docstring for one fitter; :meth:`set_frame` loads a
-    frame's contour and cost.
+    frame's contour and cost (:meth:`set_points` observed points, in the points layout).
 
     Parameters
     ----------
     fitter : vocaltract.inversion.fit.Fitter
         Supplies the model, the fibres' ``fv(0)`` and force-cost weights, the difference
         steps, the plausible bone ranges and the optimiser units of the costs.
+    points : int
+        0: the contour program. ``m`` > 0: the points program (module docstring, "Observed
+        points") for ``m`` observed tongue-surface points: the variables ``s`` are then
+        their material coordinates ``u`` (m,) and there are no order rows.
     """
 
-    def __init__(self, fitter):
+    def __init__(self, fitter, points: int = 0):
         self.fitter = fitter
         k = self.k = fitter.model.kernel
-        self.nq, self.na, self.ns = k.ndof, k.n_fibres, fitter.upper.size
+        self.n_points = int(points)
+        self.nq, self.na = k.ndof, k.n_fibres
+        self.ns = self.n_points or fitter.upper.size
         self.nx = self.nq + self.na + self.ns
-        self.n_eq, self.n_sp, self.n_ord = self.nq, 2 * self.ns, self.ns - 1
+        self.n_eq, self.n_sp = self.nq, 2 * self.ns
+        self.n_ord = 0 if self.n_points else self.ns - 1
         # fibre segments with a free tongue node at an end: point indices (a, b)
         free = (k.pt_body == 0) & (k.node_body[np.maximum(k.pt_node, 0)] == 0) & \
             (k.pt_node >= 0)
@@ -247,7 +254,8 @@ class FrameNLP:
         angle = np.isin(np.arange(k.ndof), fitter.angle_dofs)
         self.q_unit = np.where(angle, ANGLE_UNIT, MM)
         self.row_scale = np.where(angle, 1.0 / TORQUE_ARM_M, 1.0)
-        self.unit = np.concatenate([self.q_unit, k.f_max, np.full(self.ns, MM)])
+        self.unit = np.concatenate([self.q_unit, k.f_max,
+                                    np.full(self.ns, 1.0 if self.n_points else MM)])
         self.up = np.array([[k.node_dof[i], k.node_dof[i] + 1] for i in fitter.upper]).ravel()
         self.hessian_step = float(fitter.params["equilibrium"]["hessian_step_m"])
         self.corner_radius = float(fitter.params["contour"]["corner_radius_m"])
@@ -257,7 +265,11 @@ class FrameNLP:
         jac[self.sq, self.sa] = lpat.T
         node_col = self.nq + self.na + np.repeat(np.arange(self.ns), 2)
         self.sp_rows = self.n_eq + np.arange(self.n_sp)
-        jac[self.sp_rows, self.up] = True
+        if self.n_points:        # a point may lie on any edge of the upper surface
+            for c in range(2):
+                jac[np.ix_(self.sp_rows[c::2], self.up[c::2])] = True
+        else:
+            jac[self.sp_rows, self.up] = True
         jac[self.sp_rows, node_col] = True
         self.sp_node_col = node_col
         o = np.arange(self.n_ord)
@@ -290,11 +302,17 @@ class FrameNLP:
         hes[self.sq, self.sa] = lpat.T
         hes[self.sa, self.sa] = np.eye(self.na, dtype=bool)
         hes[self.ss, self.ss] = np.eye(self.ns, dtype=bool)
-        hes[self.up, node_col] = hes[node_col, self.up] = True       # nearest mode
+        if self.n_points:         # X(u): d2 / du dX, and the nearest mode's J^T J
+            s_cols = np.arange(self.ss.start, self.nx)
+            hes[np.ix_(self.up, self.up)] = True
+            hes[np.ix_(self.up, s_cols)] = hes[np.ix_(s_cols, self.up)] = True
+        else:
+            hes[self.up, node_col] = hes[node_col, self.up] = True   # nearest mode
         self.hess_sparse = Sparse(np.triu(hes))
         # constant parts of the Jacobian (row-major dense template)
         self._jac0 = np.zeros((self.ng, self.nx))
-        self._jac0[self.sp_rows, self.up] = self.q_unit[self.up] / MM
+        if not self.n_points:
+            self._jac0[self.sp_rows, self.up] = self.q_unit[self.up] / MM
         self._jac0[self.r_ord.start + o, self.ss.start + o] = -1.0
         self._jac0[self.r_ord.start + o, self.ss.start + o + 1] = 1.0
         self._eq_scale = self.row_scale[:, None] * self.q_unit[None, :]
@@ -313,11 +331,19 @@ class FrameNLP:
         self._cost_unit = float(self.fitter.cost_unit[cost])
         self._cache = None
 
+    def set_points(self, points: np.ndarray, cost: str) -> None:
+        """Load the observed points (m, 2) m (points layout) and the cost name."""
+        self.observed = np.asarray(points, float).reshape(self.n_points, 2)
+        self.cost_name = cost
+        self._cost_unit = float(self.fitter.cost_unit[cost])
+        self._cache = None
+
     def pack(self, q: np.ndarray, a: np.ndarray, s: np.ndarray) -> np.ndarray:
         return np.concatenate([q, a, s]) / self.unit
 
     def unpack(self, x: np.ndarray):
-        """``Q`` (ndof,) m/rad, ``a`` (36,) N and ``s`` (8,) m of the scaled ``x``."""
+        """``Q`` (ndof,) m/rad, ``a`` (36,) N and ``s`` (8,) m (points layout: ``u``
+        (m,), node index units) of the scaled ``x``."""
         v = x * self.unit
         return v[self.sq], v[self.sa], v[self.ss]
 
@@ -370,23 +396,51 @@ class FrameNLP:
             d["seg"] = (loc, dv)
         return d["seg"]
 
+    def point_positions(self, q: np.ndarray, u: np.ndarray):
+        """The material points ``X(u)`` (m, 2) m of the upper surface (points layout):
+        ``X(u) = (1 - w) X_k + w X_(k+1)``, ``k = floor(u)`` (the last edge for ``u`` at
+        the tip), ``w = u - k``; with ``k`` (m,), ``w`` (m,) and the edges ``X_(k+1) -
+        X_k`` (m, 2) m, i.e. ``dX/du``."""
+        xn = q[self.up].reshape(-1, 2)
+        k = np.clip(np.floor(u).astype(np.int64), 0, len(xn) - 2)
+        w = u - k
+        edge = xn[k + 1] - xn[k]
+        return xn[k] + w[:, None] * edge, k, w, edge
+
     def _node_residual(self, d: dict) -> np.ndarray:
-        """``(X_k - C(s_k)) / mm`` (16,)."""
+        """``(X_k - C(s_k)) / mm`` (16,); points layout: ``(X(u_j) - P_j) / mm`` (2 m,)."""
+        if self.n_points:
+            return (self.point_positions(d["q"], d["s"])[0] - self.observed).ravel() / MM
         return (d["q"][self.up] - self.curve.evaluate(d["s"]).ravel()) / MM
+
+    def _observation_entries(self, d: dict):
+        """The observation rows' variable Jacobian entries: values, rows, columns (the
+        contour rows' ``-C'(s)``; the points' ``1 - w``, ``w`` on the edge's two nodes and
+        ``dX/du`` on ``u``, per scaled variable)."""
+        if not self.n_points:
+            return -self.curve.evaluate(d["s"], 1).ravel(), self.sp_rows, self.sp_node_col
+        _, k, w, edge = self.point_positions(d["q"], d["s"])
+        j = np.repeat(np.arange(self.ns), 2)
+        c = np.tile([0, 1], self.ns)
+        d0, d1 = self.up[2 * k[j] + c], self.up[2 * (k[j] + 1) + c]
+        rows = np.repeat(self.sp_rows, 3)
+        cols = np.stack([d0, d1, self.sp_node_col], 1).ravel()
+        vals = np.stack([(1.0 - w[j]) * self.q_unit[d0] / MM, w[j] * self.q_unit[d1] / MM,
+                         edge.ravel() / MM], 1).ravel()
+        return vals, rows, cols
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
         """``g(x)`` (ng,)."""
         d = self._forces(self._at(x))
         return np.concatenate([d["F"] * self.row_scale, self._node_residual(d),
-                               np.diff(x[self.ss]), self._segments(d)])
+                               np.diff(x[self.ss])[:self.n_ord], self._segments(d)])
 
     def constraint_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``g(x)`` and the nonzeros of ``dg/dx`` (in :attr:`jac_sparse` order)."""
         d = self._jacobians(self._at(x))
         loc, dv = self._segment_local(d)
         values = _jacobian_values(d["K"], d["jl"], self._eq_scale, self._fa_scale,
-                                  self.curve.evaluate(d["s"], 1), self.sp_rows,
-                                  self.sp_node_col, self._jac0, loc, dv, self._loc_dof,
+                                  *self._observation_entries(d), self._jac0, loc, dv, self._loc_dof,
                                   self.r_seg.start, self.jac_sparse.flat)
         return self.constraints(x), values
 
@@ -430,7 +484,10 @@ class FrameNLP:
         g[self.sa] = 2.0 * p[0] * r * dr_a
         if dr_l is not None:
             g[self.sq] += 2.0 * p[0] * ((r * dr_l) @ self._jacobians(d)["jl"]) * self.q_unit
-        if p[1] != 0.0:
+        if p[1] != 0.0 and self.n_points:
+            vals, rows, cols = self._observation_entries(d)
+            np.add.at(g, cols, 2.0 * p[1] * self._node_residual(d)[rows - self.n_eq] * vals)
+        elif p[1] != 0.0:
             e = self._node_residual(d)
             g[self.up] += 2.0 * p[1] * e * self.q_unit[self.up] / MM
             g[self.ss] -= 2.0 * p[1] * (e.reshape(-1, 2) * self.curve.evaluate(d["s"], 1)).sum(1)
@@ -489,6 +546,9 @@ class FrameNLP:
             _hessian_segments(h, ls, loc, dv, self._loc_dof, self._end_body, self.seg_a,
                               self.seg_b, self._points(d)[0], condyle, ddc,
                               q[k.ih:k.ih + 2].copy(), k.ij, k.ih, qu, bones.JAW, bones.HYOID)
+        if self.n_points:
+            self._hessian_points(h, d, p, lam_f, lam_g)
+            return h.ravel()[self.hess_sparse.flat]
         # contour rows (exact mode: their multipliers; nearest mode: their squares)
         d2c = self.curve.evaluate(s, 2) * MM
         ls = lam_g[self.r_sp].reshape(-1, 2)
@@ -504,3 +564,26 @@ class FrameNLP:
             diag_s += w * ((dc ** 2).sum(1) - (e * d2c).sum(1))
         h[self.ss, self.ss] += np.diag(diag_s)
         return h.ravel()[self.hess_sparse.flat]
+
+    def _hessian_points(self, h, d, p, lam_f, lam_g) -> None:
+        """The point rows' Hessian into ``h`` (per scaled variable): ``X(u)`` is bilinear in
+        ``u`` and the edge's nodes, ``d2 X / du dX_k = -1``, ``d2 X / du dX_(k+1) = +1``,
+        weighted by the rows' multipliers; the nearest mode adds ``2 p_1 (J^T J + e . d2X)``
+        of the squared distances."""
+        vals, rows, cols = self._observation_entries(d)
+        m = lam_g[self.r_sp].copy()
+        if p[1] != 0.0:
+            w = 2.0 * lam_f * p[1]
+            jp = np.zeros((self.n_sp, self.nx))
+            jp[rows - self.n_eq, cols] = vals
+            h += w * (jp.T @ jp)
+            m += w * self._node_residual(d)
+        _, k, _, _ = self.point_positions(d["q"], d["s"])
+        for j in range(self.ns):
+            u = self.ss.start + j
+            for c in range(2):
+                for node, sign in ((k[j], -1.0), (k[j] + 1, 1.0)):
+                    dof = self.up[2 * node + c]
+                    v = sign * m[2 * j + c] * self.q_unit[dof] / MM
+                    h[u, dof] += v
+                    h[dof, u] += v

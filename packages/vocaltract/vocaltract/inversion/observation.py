@@ -1,6 +1,7 @@
 """One observed frame of the per-frame static inversion and the result of its fit (paper
-Sec. II A; :mod:`vocaltract.inversion.fit`): :class:`Observation` (the observed contour,
-incisor, larynx height and bony poses, model frame, SI units, and its validation),
+Sec. II A; :mod:`vocaltract.inversion.fit`): :class:`Observation` (the observed contour or
+tongue-surface points, incisor, larynx height and bony poses, model frame, SI units, and its
+validation),
 :class:`FitResult` (lambdas, configuration, status and the fit-quality figures the
 fitter's module docstring defines) and :func:`polyline_distances`, the distance that the
 success criterion and the shape figures measure.
@@ -61,8 +62,9 @@ class Observation:
 
     Attributes
     ----------
-    contour : ndarray (P, 2)
-        Upper tongue contour (m), back (root) to front (tip), P >= 5.
+    contour : ndarray (P, 2) or None
+        Upper tongue contour (m), back (root) to front (tip), P >= 5; None when ``points``
+        are observed instead.
     incisor : ndarray (2,) or None
         Lower incisor tip MN, absolute (m).
     larynx_height : float or None
@@ -71,25 +73,38 @@ class Observation:
         Jaw pose: protrusion = condyle abscissa ``jaw_x0`` (m), rotation (rad).
     hyoid : (float, float, float) or None
         Hyoid centre of mass x, y (m) and angle from rest (rad).
+    points : dict of str -> ndarray (2,), or None
+        Observed tongue-surface points (m) by name (EMA coils, x-ray microbeam pellets,
+        tracked ultrasound points): each is a material point of the upper surface
+        (:meth:`vocaltract.inversion.fit_nlp.FrameNLP.point_positions`).
     """
 
-    contour: np.ndarray
+    contour: np.ndarray | None
     incisor: np.ndarray | None = None
     larynx_height: float | None = None
     jaw: tuple[float, float] | None = None
     hyoid: tuple[float, float, float] | None = None
+    points: dict | None = None
 
     @classmethod
     def from_dict(cls, d: dict) -> "Observation":
-        """The fit-frame JSON format of issue 4 (``cost`` is ignored here)."""
+        """The fit-frame JSON format of issue 4 (``cost`` is ignored here), or a frame of
+        points: ``"points": {name: [x, y]}`` instead of ``"contour"``."""
         if not isinstance(d, dict):
             raise FitInputError(f"a frame must be a JSON object, got {type(d).__name__}")
-        if "contour" not in d:
-            raise FitInputError("frame has no 'contour'")
-        contour = _finite(d["contour"], "contour")
-        if contour.ndim != 2 or contour.shape[1] != 2:
-            raise FitInputError(f"contour must be a list of [x, y] pairs, got shape "
-                                f"{contour.shape}")
+        points, contour = d.get("points"), d.get("contour")
+        if (points is None) == (contour is None):
+            raise FitInputError("a frame has a 'contour' or 'points' (one of them)")
+        if points is not None:
+            if not isinstance(points, dict) or not points:
+                raise FitInputError(f"points must be a non-empty object {{name: [x, y]}}, got "
+                                    f"{points!r}")
+            points = {str(n): _finite(v, f"point {n}", (2,)) for n, v in points.items()}
+        else:
+            contour = _finite(contour, "contour")
+            if contour.ndim != 2 or contour.shape[1] != 2:
+                raise FitInputError(f"contour must be a list of [x, y] pairs, got shape "
+                                    f"{contour.shape}")
         incisor = None if d.get("incisor") is None else _finite(d["incisor"], "incisor", (2,))
         lar = d.get("larynx_height")
         lar = None if lar is None else float(_finite(lar, "larynx_height", ()))
@@ -109,7 +124,8 @@ class Observation:
                 raise FitInputError(f"hyoid must be {{'x': m, 'y': m, 'angle': rad}}, got "
                                     f"{hyoid!r}") from exc
             hyoid = tuple(float(v) for v in _finite(hyoid, "hyoid", (3,)))
-        return cls(contour=contour, incisor=incisor, larynx_height=lar, jaw=jaw, hyoid=hyoid)
+        return cls(contour=contour, incisor=incisor, larynx_height=lar, jaw=jaw, hyoid=hyoid,
+                   points=points)
 
     @classmethod
     def from_corpus_frame(cls, frame) -> "Observation":
@@ -129,6 +145,16 @@ class Observation:
         incisor.
         """
         val = (params or load_fit_parameters())["validation"]
+        k = model.kernel
+        if self.points is not None:
+            if self.contour is not None:
+                raise FitInputError("an observation has a contour or points, not both")
+            if not self.points:
+                raise FitInputError("no observed points")
+            for name, p in self.points.items():
+                _inside(k, _finite(p, f"point {name}", (2,)), f"point {name}", val)
+            self._validate_bones(model, val)
+            return
         c = _finite(self.contour, "contour")
         if c.ndim != 2 or c.shape[1] != 2:
             raise FitInputError(f"contour must have shape (P, 2), got {c.shape}")
@@ -147,17 +173,12 @@ class Observation:
         if hit is not None:
             raise FitInputError(f"contour is self-intersecting (segments {hit[0]} and "
                                 f"{hit[1]}): unordered points?")
-        k = model.kernel
         for i, p in enumerate(c):
-            _, dist, _ = contact.closest_point(p, k.seg_a, k.seg_b, k.seg_n)
-            if dist < -val["max_wall_penetration_m"]:
-                raise FitInputError(f"contour point {i} ({p[0]:.4f}, {p[1]:.4f}) m lies "
-                                    f"{-1e3 * dist:.1f} mm behind the palate/pharynx wall: "
-                                    "outside the oral cavity")
-            if dist > val["max_wall_distance_m"]:
-                raise FitInputError(f"contour point {i} ({p[0]:.4f}, {p[1]:.4f}) m is "
-                                    f"{1e3 * dist:.1f} mm from the vocal-tract wall: outside "
-                                    "the oral cavity")
+            _inside(k, p, f"contour point {i}", val)
+        self._validate_bones(model, val)
+
+    def _validate_bones(self, model, val: dict) -> None:
+        k = model.kernel
         if self.incisor is not None:
             _finite(self.incisor, "incisor", (2,))
         if self.larynx_height is not None:
@@ -174,6 +195,30 @@ class Observation:
             if gap > val["incisor_jaw_consistency_m"]:
                 raise FitInputError(f"the observed jaw pose puts MN {1e3 * gap:.2f} mm from "
                                     "the observed incisor")
+
+
+def _inside(kern, p: np.ndarray, what: str, val: dict) -> None:
+    """Raise :class:`FitInputError` unless ``p`` (2,) m is inside the vocal tract: at most
+    ``max_wall_penetration_m`` behind the palate/pharynx wall, at most
+    ``max_wall_distance_m`` from it."""
+    _, dist, _ = contact.closest_point(p, kern.seg_a, kern.seg_b, kern.seg_n)
+    if dist < -val["max_wall_penetration_m"]:
+        raise FitInputError(f"{what} ({p[0]:.4f}, {p[1]:.4f}) m lies {-1e3 * dist:.1f} mm "
+                            "behind the palate/pharynx wall: outside the oral cavity")
+    if dist > val["max_wall_distance_m"]:
+        raise FitInputError(f"{what} ({p[0]:.4f}, {p[1]:.4f}) m is {1e3 * dist:.1f} mm from "
+                            "the vocal-tract wall: outside the oral cavity")
+
+
+def surface_coordinates(polyline: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Material coordinates ``u`` (m,) of the feet of ``points`` (m, 2) on ``polyline``
+    (K, 2): ``u = k + t`` for the nearest point ``(1 - t) p_k + t p_(k+1)`` of edge ``k``."""
+    a, b = polyline[:-1], polyline[1:]
+    d = b - a
+    t = np.clip(((points[:, None, :] - a) * d).sum(-1) / (d * d).sum(-1), 0.0, 1.0)
+    dist = np.linalg.norm(points[:, None, :] - (a + t[..., None] * d), axis=-1)
+    k = np.argmin(dist, axis=1)
+    return k + t[np.arange(len(points)), k]
 
 
 # --------------------------------------------------------------------------- results
@@ -213,6 +258,12 @@ class FitResult:
     implausible: tuple = ()
     #: The solver's final point and multipliers (the warm start of the next frame).
     solver_state: object = None
+    #: Observed points: their names, material coordinates ``u`` on the upper surface (node
+    #: index units, held for the session once found) and distances (m) from their model
+    #: points.
+    point_names: tuple = ()
+    point_arc: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    point_distances_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def to_dict(self, model) -> dict:
         """The fit-frame ``--json`` output (plus diagnostics)."""
@@ -237,6 +288,9 @@ class FitResult:
             },
             "force_n": {n: float(v) for n, v in zip(model.fibre_names, self.force)},
             "plausible": bool(self.plausible), "implausible": list(self.implausible),
+            **({"points": {n: {"u": float(u), "distance_m": float(e)} for n, u, e in zip(
+                self.point_names, self.point_arc, self.point_distances_m)}}
+               if self.point_names else {}),
         }
 
 
