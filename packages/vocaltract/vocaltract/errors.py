@@ -32,3 +32,30 @@ class TrajectoryError(ConfigError):
         self.path, self.entry, self.problem = str(path), entry, problem
         where = f'{self.path}: {entry}' if entry else self.path
         super().__init__(f'{where}: {problem}')
+
+
+class RecordingError(ConfigError):
+    """A recording, its sensor map, palate trace or registration file is missing or malformed
+    (see :mod:`vocaltract.io.recordings`).
+
+    Attributes
+    ----------
+    path : str
+        The file.
+    sample : int or None
+        The offending sample (0-based; for a text file, the data row), None when the file as a
+        whole is at fault.
+    field : str
+        The offending field (column, channel and coordinate, map entry), empty if none.
+    problem : str
+        What is wrong with it.
+    """
+
+    def __init__(self, path, problem, sample=None, field=""):
+        self.path, self.sample, self.field, self.problem = str(path), sample, field, problem
+        where = [self.path]
+        if sample is not None:
+            where.append(f"sample {sample}")
+        if field:
+            where.append(f"field {field}")
+        super().__init__(f"{': '.join(where)}: {problem}")
