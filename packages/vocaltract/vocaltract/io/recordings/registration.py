@@ -60,6 +60,13 @@ INCISOR_WEIGHT = 1.0
 START_ANGLES_DEG = tuple(range(-45, 46, 15))
 """Starting rotations of the fit [deg]: a head frame may be tilted against PB's."""
 
+X_SCALE = (0.1, 0.01, 0.01, 0.1)
+"""Typical sizes of (theta [rad], tx [m], ty [m], log s) for the solver's steps."""
+
+TOLERANCE = 1e-12
+"""``ftol``, ``xtol`` and ``gtol`` of ``least_squares``: an exact palate is met to well
+below a micrometre (the defaults, 1e-8, stop some micrometres away)."""
+
 
 def model_palate() -> tuple[np.ndarray, np.ndarray]:
     """PB's palate polyline (n, 2) from the velum to the upper incisor and the upper
@@ -144,8 +151,8 @@ def fit_similarity(palate: np.ndarray, upper_incisor: np.ndarray | None
     for angle in np.radians(START_ANGLES_DEG):
         c, s = np.cos(angle), np.sin(angle)
         t0 = target_incisor - np.array([[c, -s], [s, c]]) @ anchor
-        fit = least_squares(residuals, [angle, t0[0], t0[1], 0.0], x_scale=[0.1, 0.01, 0.01,
-                                                                             0.1])
+        fit = least_squares(residuals, [angle, t0[0], t0[1], 0.0], x_scale=X_SCALE,
+                            ftol=TOLERANCE, xtol=TOLERANCE, gtol=TOLERANCE)
         if best is None or fit.cost < best.cost:
             best = fit
     sim = Similarity.from_vector(best.x)
