@@ -32,6 +32,14 @@ def _smap(tmp_path, text):
     return load_sensor_map(path)
 
 
+def _points_file(tmp_path, name, lines, header, sources):
+    """Write the point table ``lines``; (path, map of ``header`` + TT, ... = ``sources``)."""
+    path = tmp_path / name
+    path.write_text("\n".join(lines) + "\n")
+    roles = "".join(f"  {n}: {{role: tongue, source: {s}}}\n" for n, s in sources.items())
+    return path, _smap(tmp_path, header + "sensors:\n" + roles)
+
+
 # --------------------------------------------------------------------------- XRMB .txy
 
 def _xrmb_values(n=12):
@@ -201,11 +209,9 @@ def test_points_plain_table_with_likelihood_threshold(tmp_path):
     lines = ["frame,tip_x,tip_y,tip_likelihood,dorsum_x,dorsum_y"]
     for k in range(n):
         lines.append(f"{k + 10},{xy[k, 0]},{xy[k, 1]},{like[k]},{xy[k, 2]},{xy[k, 3]}")
-    path = tmp_path / "us.csv"
-    path.write_text("\n".join(lines) + "\n")
-    smap = _smap(tmp_path, "unit: 0.0002\nrate_hz: 60\nlikelihood_threshold: 0.8\n"
-                           "sensors:\n  TT: {role: tongue, source: tip}\n"
-                           "  TD: {role: tongue, source: dorsum}\n")
+    path, smap = _points_file(tmp_path, "us.csv", lines,
+                              "unit: 0.0002\nrate_hz: 60\nlikelihood_threshold: 0.8\n",
+                              {"TT": "tip", "TD": "dorsum"})
     rec = read_points(path, smap)
     np.testing.assert_allclose(rec.times, (np.arange(n) + 10) / 60)
     tip = xy[:, :2] * 2e-4
@@ -226,11 +232,8 @@ def test_points_deeplabcut_multirow_header(tmp_path):
     for k in range(n):
         lines.append(",".join([str(k)] + [f"{v}" for p in range(2)
                                           for v in (*vals[k, p], like[k, p])]))
-    path = tmp_path / "dlc.csv"
-    path.write_text("\n".join(lines) + "\n")
-    smap = _smap(tmp_path, "unit: mm\nrate_hz: 100\nsensors:\n"
-                           "  TT: {role: tongue, source: tip}\n"
-                           "  TB: {role: tongue, source: blade}\n")
+    path, smap = _points_file(tmp_path, "dlc.csv", lines, "unit: mm\nrate_hz: 100\n",
+                              {"TT": "tip", "TB": "blade"})
     rec = read_points(path, smap)
     np.testing.assert_allclose(rec.times, np.arange(n) / 100)
     for name, p in (("TT", 0), ("TB", 1)):

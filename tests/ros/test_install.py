@@ -70,6 +70,8 @@ def installed(tmp_path_factory):
                                                                  'build'))
     for folder in ('config', 'data'):
         shutil.copytree(ROOT / folder, source / folder)
+    for name in ('LICENSE', 'NOTICE'):          # the package's links to them point up here
+        shutil.copy(ROOT / name, source / name)
     core = base / 'core'
     subprocess.run([sys.executable, '-m', 'pip', 'install', '--no-deps', '--no-build-isolation',
                     '--disable-pip-version-check', '-q', '--target', str(core),
@@ -109,6 +111,13 @@ def test_the_install_carries_config_and_data_as_files(installed):
     assert {'tract.yaml', 'reference_vowels.yaml'} <= named
     for name in named:
         assert (core / 'vocaltract' / '_config' / name).exists(), name
+    # the licence: in the core's metadata, its LICENSE and NOTICE the repository's
+    info = next(core.glob('vocaltract-*.dist-info'))
+    assert 'License: Apache-2.0' in (info / 'METADATA').read_text()
+    for name in ('LICENSE', 'NOTICE'):
+        installed = next(info.rglob(name))
+        assert installed.read_text() == (ROOT / name).read_text(), name
+    assert (ROOT / 'LICENSE').read_text().split()[:3] == ['Apache', 'License', 'Version']
     share = install / 'vocaltract_ros' / 'share' / 'vocaltract_ros'
     for rel in ('config/simulator.yaml', 'config/recorder.yaml', 'config/acoustics.yaml',
                 'trajectories/vowels.yaml'):
