@@ -228,3 +228,41 @@ def test_import_errors_are_one_line(tmp_path):
     run = _vocaltract("import", "tsv", txy, "--palate", txy, "--out", tmp_path / "o",
                       cwd=tmp_path)
     assert run.returncode != 0 and "--map" in run.stderr
+
+
+def test_import_tsv_removes_head_movement_before_registering(tmp_path):
+    """3-D EMA: the head moves (rigidly, references R0-R2, upper incisor UI on the skull);
+    after correction to sample 0 (where the head frame is the recording's) and registration,
+    the tongue points are the model-frame truth."""
+    rng = np.random.default_rng(8)
+    n = 12
+    _, incisor = model_palate()
+    ui = TRUE.invert(incisor)
+    skull = {"R0": [0.08, 0.03, 0.0], "R1": [-0.01, 0.0, 0.05], "R2": [-0.01, 0.0, -0.05],
+             "UI": [*ui, 0.0]}
+    tt_model = rng.uniform([-0.02, -0.005], [0.03, 0.01], (n, 2))
+    tt_head = np.column_stack([TRUE.invert(tt_model), np.zeros(n)])
+    rot = Rotation.from_rotvec(np.vstack([np.zeros(3), rng.normal(0, 0.1, (n - 1, 3))]))
+    shift = np.vstack([np.zeros(3), rng.normal(0, 0.01, (n - 1, 3))])
+    pos = {k: rot.apply(np.tile(v, (n, 1))) + shift for k, v in skull.items()}
+    pos["TT"] = rot.apply(tt_head) + shift
+    names = list(pos)
+    lines = ["Time\t" + "\t".join(f"{s} {c}" for s in names for c in "XYZ")]
+    for k in range(n):
+        lines.append("\t".join([f"{k / 100:.4f}"] + [f"{v * 1e3:.9f}" for s in names
+                                                      for v in pos[s][k]]))
+    (tmp_path / "t.tsv").write_text("\n".join(lines) + "\n")
+    (tmp_path / "m.yaml").write_text(
+        "sensors:\n  TT: tongue\n  UI: upper_incisor\n  R0: reference\n  R1: reference\n"
+        "  R2: reference\nhead_correction: {references: [R0, R1, R2], sample: 0}\n"
+        "head_frame: {axes: [x, y]}\n")
+    np.savetxt(tmp_path / "pal.txt", TRUE.invert(_on_palate(40)) * 1e3)
+    run = _vocaltract("import", "tsv", "t.tsv", "--map", "m.yaml", "--palate", "pal.txt",
+                      "--out", "o", "--json", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert json.loads(run.stdout)["residuals"]["incisor_m"] < 1e-6
+    for k in range(n):
+        frame = json.loads((tmp_path / "o" / "frames" / f"{k:06d}.json").read_text())
+        np.testing.assert_allclose(frame["points"]["TT"], tt_model[k], atol=1e-6)
+    reg = yaml.safe_load((tmp_path / "o" / "registration.yaml").read_text())
+    assert reg["head_correction"]["references"] == ["R0", "R1", "R2"]
