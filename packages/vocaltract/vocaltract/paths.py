@@ -11,7 +11,9 @@ the corpus, fits and command bases) from two folders:
   top-level ``config/`` and ``data/`` folders, so an editable install reads the checkout;
   a built wheel (``pip install packages/vocaltract``) carries copies of the files.
 
-Nothing outside these two folders is read.
+Nothing outside these two folders is read, but for the definitions of the project's ROS
+messages (``vocaltract/_msgs``, in the repository a link to ``msgs/vocaltract_msgs/msg``):
+the core writes bags of them (:mod:`vocaltract.io.bag.messages`).
 """
 
 import os
@@ -32,6 +34,8 @@ def _folder(variable: str, packaged: str) -> Path:
 
 CONFIG_DIR = _folder("VOCALTRACT_CONFIG_DIR", "_config")
 DATA_DIR = _folder("VOCALTRACT_DATA_DIR", "_data")
+#: The ``.msg`` definitions of vocaltract_msgs (package data).
+MSG_DIR = Path(str(resources.files(__package__).joinpath("_msgs")))
 
 
 def checkout_root() -> Path | None:
