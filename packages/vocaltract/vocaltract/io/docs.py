@@ -19,6 +19,7 @@ repository, not of an installed package.
 
 from __future__ import annotations
 
+import json
 import re
 import sys
 from pathlib import Path
@@ -275,6 +276,31 @@ def _vowels_table() -> str:
     return "\n".join(lines)
 
 
+def _recording_table() -> str:
+    """The synthetic XRMB session imported, fitted and compared with its truth
+    (``docs/results/recording_check.json`` of ``vocaltract synth-recording --check``)."""
+    path = _root() / RESULTS_DIR / "recording_check.json"
+    r = json.loads(path.read_text())
+    c = r["check"]
+    reg = c["registration"]
+    coils = ", ".join(f"{n} {v['found']:.2f} ({v['true']:.1f})" for n, v in c["coil_u"].items())
+    rows = [("frames (100 Hz), fitted by the criterion", f"{c['frames']}, "
+             f"{100 * c['success_rate']:.1f} %"),
+            ("registration error: rotation, scale, translation",
+             f"{1e3 * reg['rotation_error_rad']:.2f} mrad, {100 * reg['scale_error']:.3f} %, "
+             f"{1e3 * reg['translation_error_m']:.3f} mm"),
+            ("pellets from the noiseless truth (median, p95, max)",
+             _dist(c["pellet_error_m"]) + " mm"),
+            ("coils' material coordinates found (true)", coils),
+            ("fitted lambda from the simulated one (median, p95, max)",
+             _dist(c["lambda_error_m"]) + " mm"),
+            ("time per frame (median, p95, max)",
+             _dist(c["time_per_frame_s"], 1e3, ".0f") + " ms"),
+            ("fit-sequence wall time", f"{c['wall_time_s']:.0f} s")]
+    return "\n".join([f"`{r['command']}`:", "", "| | |", "|---|---|",
+                      *(f"| {a} | {b} |" for a, b in rows)])
+
+
 #: Generated sections by name: each function returns the section's Markdown.
 SECTIONS: dict[str, Callable[[], str]] = {
     "geometry": _geometry_table,
@@ -284,6 +310,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "basis": _basis_table,
     "results": _results_table,
     "vowels": _vowels_table,
+    "recording": _recording_table,
 }
 
 

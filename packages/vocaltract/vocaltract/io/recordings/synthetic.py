@@ -167,6 +167,10 @@ def cmd_synth_recording(args) -> int:
                           palate=folder / "session_pal.dat")
         fit = fit_sequence(folder / "import", jobs=args.jobs, progress=False)
         out["check"] = compare(t, folder / "import", fit)
+        out["command"] = " ".join(["vocaltract synth-recording", *sys.argv[2:]])
+    if args.save:
+        Path(args.save).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.save).write_text(json.dumps(out, indent=1) + "\n")
     print(json.dumps(out), file=sys.stdout)
     return 0
 
@@ -185,6 +189,9 @@ def register(sub) -> None:
                    help="trajectory name or file (default vowels)")
     p.add_argument("--check", action="store_true",
                    help="then import it, fit it (fit-sequence) and compare with the truth")
+    p.add_argument("--save", metavar="FILE.json",
+                   help="also write the printed object to this file (the README's table: "
+                        "docs/results/recording_check.json)")
     p.add_argument("--jobs", type=int, default=None,
                    help="with --check: fit-sequence's local Dask workers (default: all "
                         "cores; 1 = in this process)")
