@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from vocaltract.cli import main
-from vocaltract.inversion.fit_sequence import SequenceError, bag_times, load_sequence
+from vocaltract.inversion.fit_sequence import SequenceError, load_sequence
 from vocaltract.io.bag import read_bag
+from vocaltract.io.bag.messages import bag_times
 from vocaltract.io.recordings import synthetic
 from vocaltract.physics.model import Model
 
@@ -78,6 +79,23 @@ def test_the_bag_holds_the_fitted_states_and_lambdas(session):
     assert np.allclose(np.vstack(mesh.fields["x"]), x[..., 0])
     mn = np.array([model.landmarks_q(q)["MN"] for q in fits["q"]])
     assert np.allclose(art.fields["mn.x"], mn[:, 0]) and np.allclose(art.fields["mn.y"], mn[:, 1])
+
+
+def test_the_observed_bag_is_the_frames(session):
+    """The import's observed_bag holds one ObservedFrame per frame file, at its time, with
+    its points and incisor (the fitter's live input)."""
+    out, _, _, _ = session
+    seq, frames = load_sequence(out / "import")
+    data = read_bag(out / "import" / "observed_bag")["/observed_frame"]
+    assert np.allclose(data.t, [f["time_s"] for f in frames])
+    for k, f in enumerate(frames):
+        names = list(data.fields["point_names"][k])
+        assert sorted(names) == sorted(f["points"])
+        for j, n in enumerate(names):
+            assert data.fields["point_x"][k][j] == f["points"][n][0]
+            assert data.fields["point_y"][k][j] == f["points"][n][1]
+        assert data.fields["mn_observed"][k] and data.fields["mn.x"][k] == f["incisor"][0]
+    assert len(data.fields["contour_x"][0]) == 0
 
 
 def test_trials_follow_each_other_in_the_bag():

@@ -11,6 +11,14 @@ std_msgs/Header header
 float64[] contour_x
 float64[] contour_y
 
+# Observed tongue-surface points [m], model frame (EMA coils, x-ray microbeam pellets, tracked
+# ultrasound points), instead of a contour: point_x[i], point_y[i] of point_names[i]. When
+# point_names is not empty, contour_x and contour_y must be empty. Each point is a material
+# point of the tongue's upper surface; a stream's first fit finds where, the next hold it.
+string[] point_names
+float64[] point_x
+float64[] point_y
+
 # Lower incisor tip MN [m] (z ignored); used only when mn_observed is true.
 bool mn_observed
 geometry_msgs/Point mn

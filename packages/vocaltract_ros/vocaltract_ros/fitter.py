@@ -14,6 +14,15 @@ residual (N; torque rows N m), the cost value, the solver iterations and the sol
 When no configuration meets the observation, the answer is the nearest static equilibrium
 with bounded forces (status ``approximate``, success false).
 
+Observed points instead of a contour (``point_names``, ``point_x``, ``point_y``: EMA coils,
+x-ray microbeam pellets, tracked ultrasound points, e.g. a ``vocaltract import`` folder's
+``observed_bag`` played by ``bag_play``): each point is a material point of the tongue's upper
+surface, within 0.5 mm of its observed position in the criterion (``node_distance_max`` is the
+largest point distance, ``contour_rms`` their RMS). The first fit of a stream (or a request
+with no earlier fit of the same points) finds where each point sits on the surface; the fits
+warm-started from it hold those positions, as glued coils do
+(:mod:`vocaltract.inversion.fit_sequence`).
+
 Live stream: the node subscribes to ``observed_frame`` (vocaltract_msgs/ObservedFrame, the
 request's fields with a header) and publishes each fit on ``fitted_frame``
 (vocaltract_msgs/FittedFrame, the response's fields with the frame's header and the count
@@ -83,6 +92,15 @@ def observation_from_request(request) -> tuple[Observation, str]:
     cx, cy = np.asarray(request.contour_x, float), np.asarray(request.contour_y, float)
     if cx.shape != cy.shape:
         raise FitInputError(f'contour_x has {cx.size} values but contour_y {cy.size}')
+    names = list(request.point_names)
+    px, py = np.asarray(request.point_x, float), np.asarray(request.point_y, float)
+    if not len(names) == px.size == py.size:
+        raise FitInputError(f'{len(names)} point_names, {px.size} point_x and {py.size} '
+                            'point_y: one of each per point')
+    if names and cx.size:
+        raise FitInputError('a frame has a contour or points, not both')
+    if len(set(names)) != len(names):
+        raise FitInputError(f'repeated point names in {names}')
     cost = request.cost or 'cocontraction'
     if cost not in COSTS:
         raise FitInputError(f'unknown cost {cost!r}; expected one of {COSTS} (or empty)')
@@ -93,7 +111,9 @@ def observation_from_request(request) -> tuple[Observation, str]:
             raise FitInputError(f'{name} contains NaN or inf')
         return arr
     obs = Observation(
-        contour=finite(np.column_stack([cx, cy]), 'contour'),
+        contour=None if names else finite(np.column_stack([cx, cy]), 'contour'),
+        points={n: finite([x, y], f'point {n}') for n, x, y in zip(names, px, py)}
+        if names else None,
         incisor=finite([request.mn.x, request.mn.y], 'mn') if request.mn_observed else None,
         larynx_height=float(finite(request.larynx_height, 'larynx_height'))
         if request.larynx_observed else None,

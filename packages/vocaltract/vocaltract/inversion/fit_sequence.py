@@ -155,7 +155,7 @@ def fit_sequence(folder, cost: str = "cocontraction", out=None, jobs: int | None
     arrays = _arrays(model, frames, rows, cal, first)
     out.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(out / "fits.npz", **arrays)
-    write_bag(out / "bag", model, arrays)
+    write_fit_bag(out / "bag", model, arrays)
     ok = arrays["success"]
     statuses = [str(s) for s in arrays["status"]]
     summary = {
@@ -192,40 +192,21 @@ def _arrays(model, frames, rows, cal, first) -> dict:
             "point_arc": np.asarray(cal.point_arc, float), "calibration_frame": first}
 
 
-def bag_times(time_s: np.ndarray, trial: np.ndarray) -> np.ndarray:
-    """One time line for the bag (s): each trial's times after the previous trial's end
-    (plus one median frame period), the first trial's as recorded."""
-    out = np.asarray(time_s, float).copy()
-    steps = np.diff(out)
-    period = float(np.median(steps[steps > 0])) if np.any(steps > 0) else 0.01
-    shift = 0.0
-    for t in np.unique(trial)[1:]:
-        sel, before = trial == t, trial < t
-        shift = out[before].max() + period - np.asarray(time_s, float)[sel].min()
-        out[sel] = np.asarray(time_s, float)[sel] + shift
-    return out
-
-
-def write_bag(path: Path, model, arrays: dict) -> None:
+def write_fit_bag(path: Path, model, arrays: dict) -> None:
     """The bag of the module docstring (successful frames)."""
-    from vocaltract.io.bag import BagWriter, qos_dict
-    from vocaltract.io.bag.messages import lambda_message, msgtype, state_messages, typestore
+    from vocaltract.io.bag.messages import bag_times, lambda_message, state_messages, write_bag
 
-    store = typestore()
-    topics = {"lambda": msgtype("Lambda"), "articulator_state": msgtype("ArticulatorState"),
-              "mesh_state": msgtype("MeshState")}
     times = bag_times(arrays["time_s"], arrays["trial"])
     names = [str(n) for n in arrays["fibre_names"]]
-    with BagWriter(path, overwrite=True) as writer:
-        ch = {n: writer.add_topic("/" + n, t, store.generate_msgdef(t)[0], [qos_dict()])
-              for n, t in topics.items()}
+
+    def messages():
         for i in np.flatnonzero(arrays["success"]):
             t = float(times[i])
-            log_ns = int(round(t * 1e9))
-            msgs = {"lambda": lambda_message(names, arrays["lambda_m"][i], t),
-                    **state_messages(model, arrays["q"][i], t)}
-            for n, msg in msgs.items():
-                writer.write(ch[n], log_ns, store.serialize_cdr(msg, topics[n]))
+            yield t, "/lambda", "Lambda", lambda_message(names, arrays["lambda_m"][i], t)
+            for topic, msg in state_messages(model, arrays["q"][i], t).items():
+                yield t, "/" + topic, "ArticulatorState" if topic == "articulator_state" \
+                    else "MeshState", msg
+    write_bag(path, messages())
 
 
 def _format(s: dict) -> str:

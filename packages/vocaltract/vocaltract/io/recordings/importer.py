@@ -24,6 +24,10 @@ the midsagittal plane (:mod:`head`), then mapped to the model frame by the regis
   fitted). ``time_s`` is the sample's time in its own file. A sample without any tongue
   point is not written (counted as ``skipped_frames``).
 - ``registration.yaml``: the transform, its sources, residuals and head correction.
+- ``observed_bag/``: the frames as the fitter's live input, a bag of ``/observed_frame``
+  (vocaltract_msgs/ObservedFrame, the points, incisor and larynx height) at the frames'
+  times (trials one after the other, :func:`vocaltract.io.bag.messages.bag_times`): played
+  by ``bag_play`` into a running ``fitter``, the recording is fitted live.
 - ``sequence.json``: ``format``, ``source_files``, ``rate_hz``, ``points`` (name -> role,
   every mapped sensor), ``missing`` (per file and sensor: missing, interpolated,
   left_missing), ``missing_mode``, ``skipped_frames`` (per file), ``head_correction``,
@@ -40,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from vocaltract.errors import RecordingError
+from vocaltract.io.bag.messages import bag_times, observed_frame_message, write_bag
 from vocaltract.io.recordings.head import HeadFrame, head_correct, reference_pose
 from vocaltract.io.recordings.points import read_points
 from vocaltract.io.recordings.pos import read_pos
@@ -171,7 +176,7 @@ def import_recordings(fmt: str, files, out: str | Path, palate=None, map_path=No
     write_registration(out / "registration.yaml", doc)
     tongue, others = smap.names("tongue"), smap.names(*NOT_FITTED)
     incisor, larynx = smap.names("incisor")[:1], smap.names("larynx")[:1]
-    frames, skipped = [], []
+    frames, skipped, observed = [], [], []
     for trial, (rec, plane) in enumerate(zip(recs, planar)):
         model = {n: sim.apply(xy) for n, xy in plane.items()}
         n_skip = 0
@@ -184,12 +189,13 @@ def import_recordings(fmt: str, files, out: str | Path, palate=None, map_path=No
                 continue
             inc, lar = present(incisor), present(larynx)
             name = f"{len(frames):06d}.json"
-            (out / "frames" / name).write_text(json.dumps({
-                "time_s": float(t), "points": points,
-                "incisor": next(iter(inc.values()), None),
-                "larynx_height": next(iter(lar.values()), [None, None])[1],
-                "other": present(others)}))
+            entry = {"time_s": float(t), "points": points,
+                     "incisor": next(iter(inc.values()), None),
+                     "larynx_height": next(iter(lar.values()), [None, None])[1],
+                     "other": present(others)}
+            (out / "frames" / name).write_text(json.dumps(entry))
             frames.append({"time_s": float(t), "file": f"frames/{name}", "trial": trial})
+            observed.append(entry)
         skipped.append(n_skip)
     sequence = {
         "format": fmt, "source_files": [str(f) for f in files],
@@ -203,6 +209,11 @@ def import_recordings(fmt: str, files, out: str | Path, palate=None, map_path=No
                          "residuals": residuals},
         "frames": frames}
     (out / "sequence.json").write_text(json.dumps(sequence, indent=1))
+    times = bag_times(np.array([f["time_s"] for f in frames]),
+                      np.array([f["trial"] for f in frames]))
+    write_bag(out / "observed_bag", ((t, "/observed_frame", "ObservedFrame",
+                                      observed_frame_message(d, t))
+                                     for t, d in zip(times, observed)))
     return {"out": str(out), "frames": len(frames), "skipped_frames": sum(skipped),
             "missing": sequence["missing"], "residuals": residuals,
             "transform": doc["transform"]}
