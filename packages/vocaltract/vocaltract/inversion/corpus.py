@@ -75,7 +75,7 @@ import hashlib
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.optimize import brentq
@@ -219,6 +219,14 @@ class Corpus:
     generator_version: int
     settings: dict[str, Any] = field(default_factory=dict)
 
+    parameter_names: ClassVar[tuple[str, ...]] = PARAMETER_NAMES
+    """Names of the :attr:`parameters` columns."""
+    generator: ClassVar[str] = "vocaltract.inversion.corpus.generate_corpus"
+    """The function that generates this kind of corpus (recorded in the sidecar)."""
+    description: ClassVar[str] = (
+        "PB-like stand-in for the Strasbourg x-ray corpus (Sanguineti et al. 1998, Sec. II "
+        "A): Maeda parameters (SD units) and jaw protrusion (m)")
+
     @property
     def n_frames(self) -> int:
         """Number of frames."""
@@ -226,7 +234,7 @@ class Corpus:
 
     def parameter(self, name: str) -> np.ndarray:
         """One Maeda parameter's trajectory (SD units), shape (n,)."""
-        return self.parameters[:, PARAMETER_NAMES.index(name)]
+        return self.parameters[:, self.parameter_names.index(name)]
 
     def frame(self, i: int, table: maeda.MaedaTable | None = None) -> CorpusFrame:
         """Frame ``i`` evaluated through Maeda's model (``table``: default PB table)."""
@@ -333,6 +341,34 @@ def _clip_to_unit_sd(z: np.ndarray) -> np.ndarray:
     return out
 
 
+def _trajectory_targets(rng: np.random.Generator, n_frames: int, rate_hz: float,
+                        n_sentences: int) -> tuple[np.ndarray, ...]:
+    """Frame times (n,) s, target switch times (k,) s, targets (k, 6) (5 Maeda parameters
+    and protrusion, raw units), sentence onsets and offsets (s) of the trajectory model."""
+    times = np.arange(n_frames) / rate_hz
+    duration = n_frames / rate_hz
+    onsets, offsets = _segments(rng, duration, n_sentences)
+    switch_t, targets = [], []
+    g = np.zeros(6)
+    for on, off in zip(onsets, offsets):
+        s_t, s_g = _sentence_targets(rng, on, off, g)
+        switch_t += s_t + [off]  # the pause after the sentence: back near neutral
+        g = rng.normal(0.0, 0.2, size=6)
+        targets += s_g + [g]
+    return times, np.array(switch_t), np.array(targets), onsets, offsets
+
+
+def _whiten_and_clip(raw: np.ndarray, correlation: np.ndarray) -> np.ndarray:
+    """Centre ``raw`` (n, c), whiten it jointly with the symmetric inverse square root of its
+    sample covariance, colour its first ``m`` columns with ``correlation`` (m, m)^(1/2), then
+    soft-clip every column to a sample SD of exactly 1 (:func:`_clip_to_unit_sd`)."""
+    m = correlation.shape[0]
+    centred = raw - raw.mean(axis=0)
+    mixing = _symmetric_power(np.cov(centred, rowvar=False, bias=False), -0.5)
+    mixing[:, :m] = mixing[:, :m] @ _symmetric_power(correlation, 0.5)
+    return _clip_to_unit_sd(centred @ mixing)
+
+
 def generate_corpus(n_frames: int = N_FRAMES, rate_hz: float = RATE_HZ,
                     seed: int | None = DEFAULT_SEED, n_sentences: int = N_SENTENCES,
                     correlation: np.ndarray | None = None,
@@ -375,25 +411,13 @@ def generate_corpus(n_frames: int = N_FRAMES, rate_hz: float = RATE_HZ,
                          f"definite matrix with unit diagonal, got {target!r}")
     if rng is None:
         rng = np.random.default_rng(seed)
-    times = np.arange(n_frames) / rate_hz
-    duration = n_frames / rate_hz
-    onsets, offsets = _segments(rng, duration, n_sentences)
-
-    switch_t, targets = [], []
-    g = np.zeros(6)
-    for on, off in zip(onsets, offsets):
-        s_t, s_g = _sentence_targets(rng, on, off, g)
-        switch_t += s_t + [off]  # the pause after the sentence: back near neutral
-        g = rng.normal(0.0, 0.2, size=6)
-        targets += s_g + [g]
+    times, switch_t, targets, onsets, offsets = _trajectory_targets(rng, n_frames, rate_hz,
+                                                                    n_sentences)
     tau = np.array([TIME_CONSTANTS_S[n] for n in PARAMETER_NAMES + ("protrusion",)])
-    raw = _critically_damped(times, np.array(switch_t), np.array(targets), tau)
+    raw = _critically_damped(times, switch_t, targets, tau)
 
     # Exact moments: zero mean, covariance blockdiag(correlation, 1) (module docstring).
-    centred = raw - raw.mean(axis=0)
-    mixing = _symmetric_power(np.cov(centred, rowvar=False, bias=False), -0.5)
-    mixing[:, :5] = mixing[:, :5] @ _symmetric_power(target, 0.5)
-    clipped = _clip_to_unit_sd(centred @ mixing)
+    clipped = _whiten_and_clip(raw, target)
     parameters, protrusion = clipped[:, :5], protrusion_sd_m * clipped[:, 5]
 
     sentence = np.clip(np.searchsorted(offsets, times, side="right"), 0, n_sentences - 1)
@@ -464,13 +488,12 @@ def save_corpus(corpus: Corpus, path: str | Path) -> Path:
     arrays = {name: getattr(corpus, name) for name in _ARRAYS}
     np.savez_compressed(path, **arrays)
     meta = {
-        "description": "PB-like stand-in for the Strasbourg x-ray corpus (Sanguineti et al. "
-                       "1998, Sec. II A): Maeda parameters (SD units) and jaw protrusion (m)",
-        "generator": "vocaltract.inversion.corpus.generate_corpus",
+        "description": corpus.description,
+        "generator": corpus.generator,
         "generator_version": corpus.generator_version,
         "seed": corpus.seed,
         "rate_hz": corpus.rate_hz,
-        "parameter_names": list(PARAMETER_NAMES),
+        "parameter_names": list(corpus.parameter_names),
         "units": {"times": "s", "parameters": "SD of PB's data (Maeda 1990)",
                   "protrusion": "m, anterior positive", "sentence": "index", "pause": "bool"},
         "settings": corpus.settings,
@@ -478,14 +501,17 @@ def save_corpus(corpus: Corpus, path: str | Path) -> Path:
         "sha256": {name: hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
                    for name, a in arrays.items()},
         "provenance": "synthetic; no data of the Strasbourg films is contained. Regenerate "
-                      "with generate_corpus(seed=<seed>) at the same generator_version.",
+                      f"with {corpus.generator.rsplit('.', 1)[-1]}(seed=<seed>) at the same "
+                      "generator_version.",
     }
     _sidecar(path).write_text(json.dumps(meta, indent=1) + "\n")
     return path
 
 
 def load_corpus(path: str | Path) -> Corpus:
-    """Read a corpus written by :func:`save_corpus` (the ``.npz`` and its JSON sidecar)."""
+    """Read a corpus written by :func:`save_corpus` (the ``.npz`` and its JSON sidecar): a
+    :class:`Corpus`, or a :class:`vocaltract.inversion.corpus_full.FullCorpus` when the
+    sidecar names that generator."""
     path = Path(path).with_suffix(".npz")
     try:
         meta = json.loads(_sidecar(path).read_text())
@@ -493,12 +519,16 @@ def load_corpus(path: str | Path) -> Corpus:
             arrays = {name: z[name] for name in _ARRAYS}
     except (OSError, KeyError, ValueError) as exc:
         raise ConfigError(f"cannot read corpus {path} (+ .json): {exc}") from exc
+    cls = Corpus          # older sidecars name the generator vocaltract.corpus.generate_corpus
+    if str(meta.get("generator", "")).endswith(".generate_full_corpus"):
+        from vocaltract.inversion.corpus_full import FullCorpus
+        cls = FullCorpus
     n = arrays["times"].size
-    if arrays["parameters"].shape != (n, 5) or any(
+    if arrays["parameters"].shape != (n, len(cls.parameter_names)) or any(
             arrays[k].shape != (n,) for k in ("protrusion", "sentence", "pause")):
         raise ConfigError(f"corpus {path}: inconsistent array shapes "
                           f"{ {k: v.shape for k, v in arrays.items()} }")
-    return Corpus(**arrays, rate_hz=float(meta["rate_hz"]), seed=meta["seed"],
+    return cls(**arrays, rate_hz=float(meta["rate_hz"]), seed=meta["seed"],
                   generator_version=int(meta["generator_version"]),
                   settings=meta.get("settings", {}))
 

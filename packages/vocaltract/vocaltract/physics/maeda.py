@@ -338,3 +338,46 @@ def frame_from_parameters(jaw: float = 0.0, tongue_body: float = 0.0, dorsum: fl
     jw = jaw_opening(jaw, t)
     mn = incisor_reference(t) - np.array([0.0, jw])
     return MaedaFrame(contour=contour, larynx=_larynx_point(lrx, t), mn=mn, jaw_opening=jw)
+
+
+def frame_from_factors(jaw: float, tongue, larynx, table: MaedaTable | None = None
+                       ) -> MaedaFrame:
+    """Evaluate Maeda's tables with every factor of the TNG and LRX blocks.
+
+    Parameters
+    ----------
+    jaw : float
+        The jaw factor JW (SD units), shared by both blocks.
+    tongue : array_like, shape (k,), k <= 6
+        Scores of the TNG block's tongue factors P1..Pk (SD units); P1..P3 are Maeda's
+        tongue body, dorsum and tip, P4..P6 the residual factors his model leaves out.
+    larynx : array_like, shape (l,), l <= 4
+        Scores of the LRX block's own factors Y1, P1..P(l-1) (SD units); Y1 is Maeda's
+        larynx height.
+    table : MaedaTable, optional
+        Parsed table; default :func:`load_table` ().
+
+    Returns
+    -------
+    MaedaFrame
+        Tongue distances ``mean + sd * A[:, :1+k] @ (jaw, tongue)`` on lines 6..30 (clipped
+        at the mean wall distance of the line), larynx point from
+        ``mean + sd * A_lrx[:, :1+l] @ (jaw, larynx)``, MN and JW as in
+        :func:`frame_from_parameters` (to which it reduces for ``tongue = (body, dorsum,
+        tip)``, ``larynx = (height,)``).
+    """
+    t = _table(table)
+    tongue = np.atleast_1d(np.asarray(tongue, dtype=float))
+    larynx = np.atleast_1d(np.asarray(larynx, dtype=float))
+    nt, nl = t.tng.loadings.shape[1] - 1, t.lrx.loadings.shape[1] - 1
+    if tongue.ndim != 1 or tongue.size > nt or larynx.ndim != 1 or larynx.size > nl:
+        raise ValueError(f"frame_from_factors: at most {nt} tongue and {nl} larynx factor "
+                         f"scores, got shapes {tongue.shape} and {larynx.shape}")
+    scores = np.concatenate([[jaw], tongue])
+    distances = t.tng.mean[1:] + t.tng.sd[1:] * (t.tng.loadings[1:, :scores.size] @ scores)
+    contour = t.grid_points(np.minimum(distances, t.wal.mean))
+    lscores = np.concatenate([[jaw], larynx])
+    lrx = t.lrx.mean + t.lrx.sd * (t.lrx.loadings[:, :lscores.size] @ lscores)
+    jw = jaw_opening(jaw, t)
+    mn = incisor_reference(t) - np.array([0.0, jw])
+    return MaedaFrame(contour=contour, larynx=_larynx_point(lrx, t), mn=mn, jaw_opening=jw)
