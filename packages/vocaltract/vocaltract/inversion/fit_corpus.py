@@ -60,7 +60,7 @@ import numpy as np
 
 from vocaltract.cluster import report_progress, run_tasks, worker_count
 from vocaltract.errors import ConfigError, VocalTractError
-from vocaltract.paths import CONFIG_DIR, DATA_DIR, checkout_root
+from vocaltract.paths import CONFIG_DIR, DATA_DIR, checkout_root, display_path
 
 COSTS = ("cocontraction", "force")
 DEFAULT_FITS = {c: DATA_DIR / "fits" / f"corpus_{c}.npz" for c in COSTS}
@@ -264,16 +264,18 @@ def distribution_stats(x) -> dict | None:
 
 # ---------------------------------------------------------------------- workers
 @functools.lru_cache(maxsize=2)
-def worker_state(cost: str) -> dict:
-    """The model, a ``cost`` fitter, the corpus and Maeda's table, built once per process
-    (a Dask worker, or this one with one job) and kept for its tasks."""
+def worker_state(cost: str, corpus: str | None = None) -> dict:
+    """The model, a ``cost`` fitter, the corpus (the default one, or the file ``corpus``)
+    and Maeda's table, built once per process (a Dask worker, or this one with one job) and
+    kept for its tasks."""
     from vocaltract.physics import maeda
-    from vocaltract.inversion.corpus import default_corpus
+    from vocaltract.inversion.corpus import default_corpus, load_corpus
     from vocaltract.inversion.fit import Fitter
     from vocaltract.physics.model import Model
 
     model = Model.from_config()
-    return {"model": model, "fitter": Fitter(model, cost=cost), "corpus": default_corpus(),
+    return {"model": model, "fitter": Fitter(model, cost=cost),
+            "corpus": default_corpus() if corpus is None else load_corpus(corpus),
             "table": maeda.load_table()}
 
 
@@ -316,8 +318,8 @@ def _fit_chain(task) -> list[tuple[int, dict]]:
     (:func:`cluster.report_progress`)."""
     from vocaltract.inversion.fit import Observation
 
-    cost, (indices, warm_row, retry) = task
-    w = worker_state(cost)
+    cost, (indices, warm_row, retry), *corpus = task      # corpus: an optional file
+    w = worker_state(cost, *corpus)
     model, fitter = w["model"], w["fitter"]
     warm = _result_from_row(warm_row) if warm_row is not None else None
     rows = []
@@ -412,12 +414,14 @@ def plan_chains(table: FitsTable, frames: range
 def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
                jobs: int | None = None, frames: str | None = None, restart: bool = False,
                progress: bool = True, retry_failed: tuple[str, ...] = (),
-               scheduler: str | None = None) -> FitsTable:
+               scheduler: str | None = None, corpus_path: str | Path | None = None
+               ) -> FitsTable:
     """Fit the corpus frames (see the module docstring), then run the ``retry_failed``
     passes (of :data:`RETRY_PASSES`) in that order; returns the table (also saved). The
     chains run on ``jobs`` local Dask workers or on the cluster of ``scheduler``
-    (:mod:`vocaltract.cluster`)."""
-    from vocaltract.inversion.corpus import default_corpus
+    (:mod:`vocaltract.cluster`). ``corpus_path``: a corpus file
+    (:func:`vocaltract.inversion.corpus.load_corpus`) instead of the default corpus."""
+    from vocaltract.inversion.corpus import default_corpus, load_corpus
     from vocaltract.physics.model import BONE_DOFS, Model
 
     if cost not in COSTS:
@@ -426,7 +430,7 @@ def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
     if unknown:
         raise ConfigError(f"unknown retry pass(es) {unknown}; expected some of {RETRY_PASSES}")
     out = Path(out) if out else DEFAULT_FITS[cost]
-    corpus = default_corpus()
+    corpus = default_corpus() if corpus_path is None else load_corpus(corpus_path)
     n = corpus.n_frames
     rng = parse_frames(frames, n)
     model = Model.from_config()
@@ -452,7 +456,9 @@ def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
         prov = {"description": "per-frame lambda inversion of the corpus (vocaltract "
                                "fit-corpus; Sanguineti et al. 1998 Sec. II A)",
                 "cost": cost, "corpus": "vocaltract.inversion.corpus.default_corpus() (synthetic "
-                "PB-like stand-in for the Strasbourg films)", "corpus_seed": corpus.seed,
+                "PB-like stand-in for the Strasbourg films)" if corpus_path is None else
+                f"{display_path(Path(corpus_path))} ({corpus.generator})",
+                "corpus_seed": corpus.seed,
                 "corpus_generator_version": corpus.generator_version,
                 "corpus_sha256_parameters": hashlib.sha256(
                     np.ascontiguousarray(corpus.parameters).tobytes()).hexdigest(),
@@ -470,12 +476,14 @@ def fit_corpus(cost: str = "cocontraction", out: str | Path | None = None,
                                 corpus.times, prov)
     for retry in (None, *retry_failed):
         chains = plan_chains(table, rng) if retry is None else plan_retries(table, rng, retry)
-        _run_chains(table, chains, cost, out, jobs, scheduler, progress, retry)
+        _run_chains(table, chains, cost, out, jobs, scheduler, progress, retry,
+                    None if corpus_path is None else str(corpus_path))
     return table
 
 
 def _run_chains(table: FitsTable, chains: list, cost: str, out: Path, jobs: int | None,
-                scheduler: str | None, progress: bool, retry: str | None) -> None:
+                scheduler: str | None, progress: bool, retry: str | None,
+                corpus: str | None = None) -> None:
     """Fit ``chains`` (of :func:`plan_chains` or, ``retry`` one of :data:`RETRY_PASSES`, of
     :func:`plan_retries`) into ``table``, each chain one task of :func:`cluster.run_tasks`,
     saving it to ``out`` as chains finish (every :data:`CHECKPOINT_FRAMES` frames or
@@ -507,7 +515,8 @@ def _run_chains(table: FitsTable, chains: list, cost: str, out: Path, jobs: int 
             last_save, since_save = time.monotonic(), 0
 
     try:
-        run_tasks(_fit_chain, [(cost, chain) for chain in chains], jobs=jobs,
+        run_tasks(_fit_chain, [(cost, chain) if corpus is None else (cost, chain, corpus)
+                               for chain in chains], jobs=jobs,
                   scheduler=scheduler, desc=f"fit-corpus ({cost}"
                   f"{', retry ' + retry if retry else ''})", unit="frame", total=todo,
                   progress=progress, on_result=take)
@@ -547,7 +556,7 @@ def cmd_fit_corpus(args) -> int:
         passes = tuple(p for p in (args.retry_failed or "").split(",") if p)
         table = fit_corpus(args.cost, args.out, args.jobs, args.frames, args.restart,
                            progress=not args.no_progress, retry_failed=passes,
-                           scheduler=args.scheduler)
+                           scheduler=args.scheduler, corpus_path=args.corpus)
     except VocalTractError as exc:
         return _refuse(exc)
     s = table.summary()
@@ -608,6 +617,8 @@ def register(sub) -> None:
     p = sub.add_parser("fit-corpus", help="fit lambda to every corpus frame (resumable)")
     p.add_argument("--cost", choices=COSTS, default="cocontraction")
     p.add_argument("--out", help="output .npz (default data/fits/corpus_{cost}.npz)")
+    p.add_argument("--corpus", help="corpus file (.npz with its .json sidecar; default the "
+                                    "shipped data/corpus/pb_like_corpus.npz)")
     add_cluster_arguments(p)
     p.add_argument("--frames", metavar="A:B", help="contiguous range of frames (slice)")
     p.add_argument("--restart", action="store_true",
