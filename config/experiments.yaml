@@ -221,10 +221,11 @@ ablations:
 # derived from n_bases resamples (sentences drawn with replacement), seeded; the model-side
 # figures of each with their 95 % percentile intervals.
 # dynamics_commands: the Sec. II D trials run on each basis (jaw rotation: the Fig. 9 top
-# and Fig. 10 checks; 12 trials, ~25 s per basis here).
+# and Fig. 10 checks, 12 trials; the tongue commands: their horizontal-vertical checks,
+# Fig. 9 bottom, 12 trials each).
 bootstrap:
   n_bases: 20
   seed: 28
-  dynamics_commands: [jaw_rotation]
+  dynamics_commands: [jaw_rotation, tongue_body, tongue_dorsum, tongue_tip]
   quick:
     n_bases: 2

@@ -19,15 +19,14 @@ the resample. On each resample's two bases:
 - Fig. 10's mechanism: the jaw's damping over stiffness B / K at each cocontraction level of
   ``dynamics.lag_split`` (:func:`.lagsplit.jaw_impedance`, at the settled neutral posture);
 - the Sec. II D checks that the trials of ``bootstrap.dynamics_commands`` decide (jaw
-  rotation: Fig. 9 top and Fig. 10), as the fraction of each check's comparisons that hold.
+  rotation: Fig. 9 top and Fig. 10; tongue body, dorsum and tip: horizontal motion lags less
+  than vertical, Fig. 9 bottom), as the fraction of each check's comparisons that hold.
 
 The interval of each figure is the percentile interval (2.5 and 97.5 %) of its values over
 the resamples whose derivation succeeded; "ours" is the same figure on the whole corpus
 (derived in the same run), the paper's value is compared with the interval. The resamples
 are tasks of :func:`vocaltract.cluster.run_tasks` (Dask: ``--jobs`` local workers or
-``--scheduler``). Left out: the Sec. II D checks of the tongue commands (Fig. 9 bottom and
-the other commands' horizontal-vertical comparison: 48 more trials per basis, ~100 s each
-basis on this machine).
+``--scheduler``).
 """
 
 from __future__ import annotations
@@ -170,9 +169,11 @@ def paper_values(cfg: dict) -> dict:
     return out
 
 
-#: The Sec. II D checks of the jaw commands (dynamics.checks' names), which the paper states
-#: hold (fraction 1).
+#: The Sec. II D checks (dynamics.checks' names), which the paper states hold (fraction 1).
 CHECKS = ("jaw rotation: MN vertical lag exceeds the tongue nodes' vertical lags (Fig. 9 top)",
+          "tongue_body: horizontal tongue motion lags less than vertical (Fig. 9 bottom)",
+          "tongue_dorsum: horizontal tongue motion lags less than vertical",
+          "tongue_tip: horizontal tongue motion lags less than vertical",
           "jaw rotation: more cocontraction gives smaller MN and TT vertical lags (Fig. 10)")
 
 

@@ -99,10 +99,10 @@ NOTES = {
                  "lambdas vary less than the corpus's: with few sentences the intervals "
                  "are wide and need not contain the whole corpus's figure. A resample "
                  "whose derivation fails (e.g. no cocontraction direction passes its "
-                 "check) is counted out (results.json: bases_failed). Of the Sec. II D "
-                 "checks, those the jaw rotation trials decide (Fig. 9 top, Fig. 10) are "
-                 "bootstrapped as the fraction of their comparisons that hold (the paper: "
-                 "1); the tongue commands' checks are left out (48 more trials per basis).",
+                 "check) is counted out (results.json: bases_failed). The Sec. II D "
+                 "checks (the jaw rotation's, Fig. 9 top and Fig. 10, and the tongue "
+                 "commands' horizontal-vertical ones, Fig. 9 bottom) are bootstrapped as "
+                 "the fraction of their comparisons that hold (the paper: 1).",
     "costs": "The force cost is implemented as the mean squared muscle force normalised by "
              "the cross-sectional area (Sec. II A); the paper gives no further detail.",
     "damping_sweep": "The fibre viscosity muscle.viscosity_time_s (config/model.yaml) is "
