@@ -29,7 +29,7 @@ from vocaltract.paths import checkout_root
 
 #: Markdown files (relative to the checkout) whose generated sections are kept up to date.
 DOC_FILES = ("README.md", "data/README.md", "data/corpus/README.md",
-             "data/commands/README.md", "data/fits/README.md")
+             "data/corpus_full/README.md", "data/commands/README.md", "data/fits/README.md")
 
 _SECTION = re.compile(r"(<!-- generated: (?P<name>[\w.-]+) \(vocaltract docs\) -->\n)"
                       r"(?P<body>.*?)"
@@ -56,15 +56,17 @@ def _geometry_table() -> str:
     return "\n".join(rows)
 
 
-def _corpus_table() -> str:
-    """Frame count, rate, sentences and the parameters' spread of the default corpus."""
+def _corpus_table(c=None) -> str:
+    """Frame count, rate, sentences and the parameters' spread of the default corpus (or of
+    the corpus ``c``)."""
     import numpy as np
 
     from vocaltract.inversion.corpus import default_corpus
 
-    c = default_corpus()
+    c = default_corpus() if c is None else c
     p = np.asarray(c.parameters)
-    names = ("jaw", "tongue body", "dorsum", "tip", "larynx")
+    names = ("jaw", "tongue body", "dorsum", "tip", "larynx") if p.shape[1] == 5 else \
+        tuple(n.replace("_", " ") for n in c.parameter_names)
     rows = [f"{c.n_frames} frames at {c.rate_hz:g} Hz in {len(np.unique(c.sentence))} "
             f"sentences (seed {c.seed}, generator version {c.generator_version}).", "",
             "| Maeda parameter | sample SD | min | max |", "|---|---|---|---|"]
@@ -76,6 +78,22 @@ def _corpus_table() -> str:
 
 
 COSTS = ("cocontraction", "force")
+#: Where the full-factor corpus's fits and bases are (issue 28; data/corpus_full/README.md).
+FULL_FITS = {c: f"data/fits/corpus_full/corpus_{c}.npz" for c in COSTS}
+FULL_BASES = {c: f"data/commands/corpus_full/command_basis_{c}.yaml" for c in COSTS}
+
+
+def _corpus_full_table() -> str:
+    """The full-factor corpus (data/corpus_full), its fits and its bases."""
+    from vocaltract.inversion.corpus_full import default_full_corpus
+
+    root = _root()
+    return "\n".join([
+        _corpus_table(default_full_corpus()), "",
+        "Fits (`data/fits/corpus_full/`):", "",
+        _fits_table({c: root / p for c, p in FULL_FITS.items()}), "",
+        "Command bases (`data/commands/corpus_full/`):", "",
+        _basis_table({c: root / p for c, p in FULL_BASES.items()})])
 #: The committed results of `vocaltract experiments` (relative to the checkout).
 RESULTS_DIR = "docs/results"
 
@@ -90,13 +108,13 @@ def _statuses(counts: dict) -> str:
     return " / ".join(str(counts.get(s, 0)) for s in STATUSES)
 
 
-def _fits_table() -> str:
+def _fits_table(paths: dict | None = None) -> str:
     """The corpus fits of both costs (data/fits/corpus_{cost}.npz): success, statuses, node
     distances, shape figures, residuals, solve and wall times, provenance."""
     from vocaltract.inversion.fit import STATUSES
     from vocaltract.inversion.fit_corpus import DEFAULT_FITS, FitsTable
 
-    tables = {c: FitsTable.load(DEFAULT_FITS[c]) for c in COSTS}
+    tables = {c: FitsTable.load((paths or DEFAULT_FITS)[c]) for c in COSTS}
     sums = {c: t.summary() for c, t in tables.items()}
 
     def wall(prov):
@@ -172,13 +190,13 @@ def _heldout_table() -> str:
     return "\n".join(out)
 
 
-def _basis_table() -> str:
+def _basis_table(paths: dict | None = None) -> str:
     """Both command bases (data/commands/command_basis_{cost}.yaml): variance fractions
     against the paper's, command SDs, the cocontraction check."""
     from vocaltract.control.commands import COMMANDS, DEFAULT_BASIS_PATHS
     from vocaltract.paths import read_yaml
 
-    docs = {c: read_yaml(DEFAULT_BASIS_PATHS[c], "command basis") for c in COSTS}
+    docs = {c: read_yaml((paths or DEFAULT_BASIS_PATHS)[c], "command basis") for c in COSTS}
     paper = docs["cocontraction"]["provenance"]["paper_variance_fraction"]
     out = ["| | paper | " + " | ".join(f"{c} basis" for c in COSTS) + " |",
            "|---|---|" + "---|" * len(COSTS)]
@@ -207,13 +225,13 @@ def _basis_table() -> str:
     return "\n".join(out)
 
 
-def _results_report() -> str:
+def _results_report(sub: str = "") -> str:
     """docs/results/report.md, the whole file: the report of docs/results/results.json
     (:func:`vocaltract.analysis.experiments.report.markdown`), so that it cannot drift from
     the results nor from the fit files whose figures it shows."""
     from vocaltract.analysis.experiments import report
 
-    out = _root() / RESULTS_DIR
+    out = _root() / RESULTS_DIR / sub
     return report.markdown(report.load(out), out)
 
 
@@ -238,6 +256,7 @@ def _results_table() -> str:
 #: rewrites them, ``--check`` compares them.
 FILES: dict[str, Callable[[], str]] = {
     f"{RESULTS_DIR}/report.md": _results_report,
+    f"{RESULTS_DIR}/corpus_full/report.md": lambda: _results_report("corpus_full"),
 }
 
 def _vowels_table() -> str:
@@ -278,7 +297,8 @@ def _vowels_table() -> str:
 #: Generated sections by name: each function returns the section's Markdown.
 SECTIONS: dict[str, Callable[[], str]] = {
     "geometry": _geometry_table,
-    "corpus": _corpus_table,
+    "corpus": lambda: _corpus_table(),
+    "corpus_full": _corpus_full_table,
     "fits": _fits_table,
     "heldout": _heldout_table,
     "basis": _basis_table,

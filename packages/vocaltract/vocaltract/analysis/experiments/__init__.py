@@ -125,7 +125,8 @@ def cmd_experiments(args) -> int:
         if len(sys.argv) > 1 else "vocaltract experiments"
     commit = git_commit()           # of the code that runs, before any edits
     start = time.monotonic()
-    model = Model.from_config()
+    rows, cols = (int(x) for x in (args.mesh or "6x8").lower().split("x"))
+    model = Model.from_config(rows, cols)
     basis_path = args.basis or cfg["inputs"].get("basis_cocontraction")
     entries, status = {}, 0
     try:
@@ -163,6 +164,7 @@ def cmd_experiments(args) -> int:
     meta = {"quick": bool(args.quick), "total_run_time_s": total,
             "basis": str(basis_path or "data/commands/command_basis_cocontraction.yaml"),
             "basis_provenance": basis.provenance if basis is not None else None,
+            "mesh": f"{rows}x{cols}",
             "command": command, "git_commit": commit}
     results_path, report_path = report.write(out, entries, meta)
     summary = {"out": str(out), "results": str(results_path), "report": str(report_path),
@@ -214,6 +216,9 @@ def register(sub) -> None:
     p.add_argument("--corpus", help="fibres: fitted corpus .npz (default "
                                     "data/fits/corpus_cocontraction.npz)")
     p.add_argument("--config", help="experiment parameters (default config/experiments.yaml)")
+    p.add_argument("--mesh", metavar="RxC", help="tongue mesh rows x columns (default 6x8, "
+                                                  "the paper's; the basis, in lambda, is "
+                                                  "used unchanged)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     add_cluster_arguments(p)      # where the Sec. II D trials run

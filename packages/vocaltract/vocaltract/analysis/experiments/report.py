@@ -393,6 +393,8 @@ def markdown(doc: dict, out: Path) -> str:
              "Each experiment's figures and numbers were made by the command and at the "
              "commit of its row:", ""] + _provenance_table(doc) + [NOTES["_all"], ""]
     lines += _summary(doc)
+    from vocaltract.analysis.experiments import corpus_test
+    lines += corpus_test.section(out, doc) + corpus_test.explanations(out, doc)
     for name in TITLES:
         entry = doc["experiments"].get(name)
         if entry is None:
