@@ -257,6 +257,8 @@ def _results_table() -> str:
 FILES: dict[str, Callable[[], str]] = {
     f"{RESULTS_DIR}/report.md": _results_report,
     f"{RESULTS_DIR}/corpus_full/report.md": lambda: _results_report("corpus_full"),
+    f"{RESULTS_DIR}/suspect_mesh_12x16/report.md":
+        lambda: _results_report("suspect_mesh_12x16"),
 }
 
 def _vowels_table() -> str:
@@ -294,6 +296,18 @@ def _vowels_table() -> str:
     return "\n".join(lines)
 
 
+def _corpus_test_table() -> str:
+    """The corpus explanation tested (issue 28): each failing claim on the shipped and the
+    full-factor corpus (docs/results/ and docs/results/corpus_full/)."""
+    from vocaltract.analysis.experiments import corpus_test, report
+
+    out = _root() / RESULTS_DIR
+    rows = corpus_test.compare(report.load(out), report.load(out / corpus_test.SUBDIR))
+    return "\n".join(corpus_test.verdict_table(rows) + [
+        "", f"From `{RESULTS_DIR}/results.json` and `{RESULTS_DIR}/corpus_full/results.json`; "
+            f"what explains each failing claim: `{RESULTS_DIR}/report.md`."])
+
+
 #: Generated sections by name: each function returns the section's Markdown.
 SECTIONS: dict[str, Callable[[], str]] = {
     "geometry": _geometry_table,
@@ -303,6 +317,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "heldout": _heldout_table,
     "basis": _basis_table,
     "results": _results_table,
+    "corpus_test": _corpus_test_table,
     "vowels": _vowels_table,
 }
 

@@ -117,6 +117,22 @@ def _fmt_interval(row: dict) -> str:
             else f"[{lo:.2f}, {hi:.2f}]")
 
 
+def verdict_table(rows: list[dict]) -> list[str]:
+    """Markdown rows of :func:`compare`'s verdicts and the count over the brief's claims."""
+    lines = ["| claim | paper | shipped corpus | full-factor corpus | shipped corpus's 95 % "
+             "interval | corpus explanation |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        paper = f"{r['paper']:g} deg" if r["kind"] == "sd" else "all hold"
+        lines.append(f"| {r['claim']}{'' if r['brief'] else ' (also failing)'} | {paper} | "
+                     f"{r['main']['text']} | {r['full']['text']} | {_fmt_interval(r)} | "
+                     f"**{r['verdict']}**: {r['why']} |")
+    brief = [r for r in rows if r["brief"]]
+    n_sup = sum(r["verdict"] == "supported" for r in brief)
+    return lines + ["", f"Of the {len(brief)} claims that fail in every ablation, the corpus "
+                        f"explanation is supported for {n_sup} and refuted for "
+                        f"{len(brief) - n_sup}."]
+
+
 def section(out: Path, main_doc: dict) -> list[str]:
     """The report's section on the second corpus (empty when ``out/corpus_full`` has no
     results)."""
@@ -135,18 +151,8 @@ def section(out: Path, main_doc: dict) -> list[str]:
              "the comparisons that hold) and the shipped corpus's bootstrap interval of it "
              "(95 %, resampled sentences). Supported: the claim holds on the full-factor "
              "corpus, or its figure moves toward the paper beyond that interval; refuted "
-             "otherwise (`vocaltract.analysis.experiments.corpus_test`).", "",
-             "| claim | paper | shipped corpus | full-factor corpus | shipped corpus's 95 % "
-             "interval | explanation |", "|---|---|---|---|---|---|"]
-    for r in rows:
-        paper = f"{r['paper']:g} deg" if r["kind"] == "sd" else "all hold"
-        lines.append(f"| {r['claim']}{'' if r['brief'] else ' (also failing)'} | {paper} | "
-                     f"{r['main']['text']} | {r['full']['text']} | {_fmt_interval(r)} | "
-                     f"**{r['verdict']}**: {r['why']} |")
-    brief = [r for r in rows if r["brief"]]
-    n_sup = sum(r["verdict"] == "supported" for r in brief)
-    lines += ["", f"Of the {len(brief)} claims that fail in every ablation, the corpus "
-              f"explanation is supported for {n_sup} and refuted for {len(brief) - n_sup}.", ""]
+             "otherwise (`vocaltract.analysis.experiments.corpus_test`).", ""]
+    lines += verdict_table(rows) + [""]
     others = full_doc.get("experiments", {})
     extra = []
     for name in ("commands", "costs", "fibres"):
