@@ -100,9 +100,9 @@ NOTES = {
                  "are wide and need not contain the whole corpus's figure. A resample "
                  "whose derivation fails (e.g. no cocontraction direction passes its "
                  "check) is counted out (results.json: bases_failed). The Sec. II D "
-                 "checks (the jaw rotation's, Fig. 9 top and Fig. 10, and the tongue "
-                 "commands' horizontal-vertical ones, Fig. 9 bottom) are bootstrapped as "
-                 "the fraction of their comparisons that hold (the paper: 1).",
+                 "checks that the trials of bootstrap.dynamics_commands decide (the rows "
+                 "'Sec. II D check') are bootstrapped as the fraction of their comparisons "
+                 "that hold (the paper: 1).",
     "costs": "The force cost is implemented as the mean squared muscle force normalised by "
              "the cross-sectional area (Sec. II A); the paper gives no further detail.",
     "damping_sweep": "The fibre viscosity muscle.viscosity_time_s (config/model.yaml) is "
