@@ -87,9 +87,23 @@ def _corpus_full_table() -> str:
     """The full-factor corpus (data/corpus_full), its fits and its bases."""
     from vocaltract.inversion.corpus_full import default_full_corpus
 
+    import numpy as np
+
+    from vocaltract.physics import maeda
+
     root = _root()
+    c, table = default_full_corpus(), maeda.load_table()
+    sub = c.model_parameters()
+    d = [np.linalg.norm(c.frame(i, table).contour - maeda.frame_from_parameters(
+        *sub[i], table=table).contour, axis=1) for i in range(c.n_frames)]
+    rms = np.percentile([np.sqrt(np.mean(x ** 2)) for x in d], [50, 95, 100])
+    far = np.percentile([x.max() for x in d], [50, 95, 100])
     return "\n".join([
-        _corpus_table(default_full_corpus()), "",
+        _corpus_table(c), "",
+        "The residual factors (TNG P4-P6) move the contour away from Maeda's model at the "
+        "same jaw, body, dorsum and tip scores by an RMS of " + " / ".join(
+            f"{1e3 * v:.2f}" for v in rms) + " mm (median / p95 / max over the frames), "
+        "its farthest point by " + " / ".join(f"{1e3 * v:.2f}" for v in far) + " mm.", "",
         "Fits (`data/fits/corpus_full/`):", "",
         _fits_table({c: root / p for c, p in FULL_FITS.items()}), "",
         "Command bases (`data/commands/corpus_full/`):", "",
