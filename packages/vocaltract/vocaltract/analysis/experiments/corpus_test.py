@@ -154,6 +154,8 @@ def section(out: Path, main_doc: dict) -> list[str]:
              "otherwise (`vocaltract.analysis.experiments.corpus_test`).", ""]
     lines += verdict_table(rows) + [""]
     others = full_doc.get("experiments", {})
+    boot = main_doc.get("experiments", {}).get("bootstrap", {}).get("results", {}).get(
+        "figures", {})
     extra = []
     for name in ("commands", "costs", "fibres"):
         e = others.get(name, {})
@@ -162,15 +164,42 @@ def section(out: Path, main_doc: dict) -> list[str]:
             continue
         mine = {r["quantity"]: r for r in m.get("comparisons", [])}
         for r in e.get("comparisons", []):
-            if r["quantity"] in mine and isinstance(r.get("paper"), (int, float)):
-                extra.append(f"| {report._fmt(r['quantity'])} | {report._fmt(r['paper'])} | "
-                             f"{report._fmt(mine[r['quantity']]['ours'])} | "
-                             f"{report._fmt(r['ours'])} |")
+            if r["quantity"] not in mine or not isinstance(r.get("paper"), (int, float)):
+                continue
+            f = boot.get(bootstrap_key(r["quantity"]) or "")
+            a, b, paper = mine[r["quantity"]]["ours"], r["ours"], float(r["paper"])
+            move = "—"
+            if isinstance(a, (int, float)) and isinstance(b, (int, float)):
+                move = ("equal" if abs(b - paper) == abs(a - paper) else
+                        "toward the paper" if abs(b - paper) < abs(a - paper) else "away")
+                if f and move == "toward the paper":
+                    outside = b < f["low"] if paper < a else b > f["high"]
+                    move += ", beyond the interval" if outside else ", within the interval"
+            span = f"[{f['low']:.3g}, {f['high']:.3g}]" if f else "—"
+            extra.append(f"| {report._fmt(r['quantity'])} | {report._fmt(r['paper'])} | "
+                         f"{report._fmt(a)} | {span} | {report._fmt(b)} | {move} |")
     if extra:
-        lines += ["The corpus-side figures on each corpus:", "",
-                  "| quantity | paper | shipped corpus | full-factor corpus |",
-                  "|---|---|---|---|"] + extra + [""]
+        lines += ["The corpus-side figures on each corpus, with the shipped corpus's "
+                  "bootstrap interval:", "",
+                  "| quantity | paper | shipped corpus | its 95 % interval | full-factor "
+                  "corpus | change |", "|---|---|---|---|---|---|"] + extra + [""]
     return lines
+
+
+def bootstrap_key(quantity: str) -> str | None:
+    """The :mod:`.bootstrap` figure key of a corpus-side comparison row's quantity."""
+    for words, key in (("jaw and larynx commands", "variance jaw_larynx"),
+                       ("tongue commands", "variance tongue"),
+                       ("six commands together", "variance together"),
+                       ("corresponding commands, min", "costs min"),
+                       ("corresponding commands, max", "costs max"),
+                       ("corresponding commands, mean", "costs mean"),
+                       ("motion directions", "costs motion mean")):
+        if words in quantity:
+            return key
+    if "components to 75 %" in quantity:
+        return "fig6 " + quantity.split(":")[0]
+    return None
 
 
 #: Next suspects measured on the shipped corpus's basis (issue 28: "the model or the basis
@@ -213,6 +242,10 @@ def explanations(out: Path, main_doc: dict) -> list[str]:
     full_doc = report.load(Path(out) / SUBDIR)
     corpus = {r["claim"]: r for r in compare(main_doc, full_doc)} \
         if full_doc.get("experiments") else {}
+    full_attr = full_doc.get("experiments", {}).get("ablations", {}).get("results", {}).get(
+        "attribution") or {}
+    boot = exps.get("bootstrap", {}).get("results", {}).get("figures", {})
+    claim_figs = claim_figures(main_doc)
     suspects: dict[str, list[dict]] = {}
     for r in suspect_rows(out, main_doc):
         suspects.setdefault(r["claim"], []).append(r)
@@ -221,8 +254,9 @@ def explanations(out: Path, main_doc: dict) -> list[str]:
         return []
     lines = ["## What explains each failing claim", "",
              "From the measurements above: an ablation that restores the claim (the model's "
-             "element it removes), the second corpus (the corpus), Fig. 10's lag split (the "
-             "damper's form), the next suspects measured (issue 28), or none found.", ""]
+             "element it removes), the second corpus and the bootstrap over sentences (the "
+             "corpus), Fig. 10's lag split (the damper's form), the next suspects measured "
+             "(issue 28), or none found.", ""]
     for claim in dict.fromkeys(list(attribution) + list(corpus)):
         found, notes = [], []
         fixed = attribution.get(claim, [])
@@ -230,11 +264,22 @@ def explanations(out: Path, main_doc: dict) -> list[str]:
             found.append("the model or protocol: it holds with " + ", ".join(
                 f"{n} ({kinds.get(n, '?')})" for n in fixed))
         c = corpus.get(claim)
+        f = boot.get(claim_figs.get(claim, {}).get("bootstrap_key", ""))
+        if f and f["low"] <= claim_figs[claim]["paper"] <= f["high"]:
+            found.append(f"the corpus's size: the paper's value lies inside the shipped "
+                         f"corpus's 95 % bootstrap interval [{f['low']:.2f}, "
+                         f"{f['high']:.2f}] (resamples of its ten sentences make the claim "
+                         f"hold), so its failure is within the sampling spread")
         if c is not None:
-            change = f"{c['main']['text']} -> {c['full']['text']} on the full-factor corpus"
+            change = (f"{c['main']['text']} -> {c['full']['text']} on the full-factor "
+                      f"corpus: {c['why']}")
+            restore = full_attr.get(claim)
+            if restore:
+                change += "; on that corpus's basis the ablation(s) " + ", ".join(restore) \
+                    + " restore it"
+            does = "explains it" if c["verdict"] == "supported" else "does not"
             (found if c["verdict"] == "supported" else notes).append(
-                f"the corpus {'explains it' if c['verdict'] == 'supported' else 'does not'}"
-                f" ({change}; {c['why']})")
+                f"the corpus's regularity {does} ({change})")
         if "Fig. 10" in claim and split and "error" not in split:
             levels = sorted(split["levels"], key=float)
             imp = [split["levels"][k]["impedance"] for k in levels]
@@ -246,8 +291,8 @@ def explanations(out: Path, main_doc: dict) -> list[str]:
                          "(the force-velocity damping is proportional to the force), so "
                          "B / K is " + " / ".join(f"{v:.0f}" for v in bk) + " ms at "
                          + " / ".join(f"{100 * float(k):.0f}" for k in levels)
-                         + " % cocontraction and the mechanical lag barely moves (Fig. 10 "
-                         "split)")
+                         + " % cocontraction (with the fibre viscosity) and the mechanical "
+                         "part of the lag does not fall (Fig. 10 split rows)")
         for s in suspects.get(claim, []):
             text = (f"{s['what']}: {s['main']['text']} -> {s['changed']['text']} "
                     f"({s['why']})")
