@@ -153,6 +153,12 @@ def section(out: Path, main_doc: dict) -> list[str]:
              "corpus, or its figure moves toward the paper beyond that interval; refuted "
              "otherwise (`vocaltract.analysis.experiments.corpus_test`).", ""]
     lines += verdict_table(rows) + [""]
+    a, b = claim_figures(main_doc), claim_figures(full_doc)
+    lost = [f"{c} ({a[c]['text']} -> {b[c]['text']})" for c in a
+            if a[c]["holds"] and c in b and not b[c]["holds"]]
+    if lost:
+        lines += ["Claims that hold on the shipped corpus and fail on the full-factor one: "
+                  + "; ".join(lost) + ".", ""]
     others = full_doc.get("experiments", {})
     boot = main_doc.get("experiments", {}).get("bootstrap", {}).get("results", {}).get(
         "figures", {})
