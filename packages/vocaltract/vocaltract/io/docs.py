@@ -273,6 +273,7 @@ FILES: dict[str, Callable[[], str]] = {
     f"{RESULTS_DIR}/corpus_full/report.md": lambda: _results_report("corpus_full"),
     f"{RESULTS_DIR}/suspect_mesh_12x16/report.md":
         lambda: _results_report("suspect_mesh_12x16"),
+    f"{RESULTS_DIR}/suspect_varimax/report.md": lambda: _results_report("suspect_varimax"),
 }
 
 def _vowels_table() -> str:

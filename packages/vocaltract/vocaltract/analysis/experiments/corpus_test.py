@@ -212,7 +212,10 @@ def bootstrap_key(quantity: str) -> str | None:
 #: derivation"): results subfolder -> what it changes.
 SUSPECTS = {"suspect_mesh_12x16": "the tongue mesh at 12 x 16 elements instead of the "
                                   "paper's 6 x 8 (the tip region's resolution; the same "
-                                  "basis in lambda)"}
+                                  "basis in lambda)",
+            "suspect_varimax": "the three tongue commands varimax-rotated within their "
+                               "subspace (the derivation's rotation; data/commands/"
+                               "suspect_varimax/, vocaltract.analysis.experiments.suspects)"}
 
 
 def suspect_rows(out: Path, main_doc: dict) -> list[dict]:
