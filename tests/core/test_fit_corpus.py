@@ -216,3 +216,31 @@ def test_fit_corpus_resumes_the_committed_fits(tmp_path, cost):
     assert summary["success"] == int(before.a["success"].sum())
     after = FitsTable.load(out)
     np.testing.assert_array_equal(after.a["lam"], before.a["lam"])
+
+
+def test_fit_corpus_of_another_corpus_file(tmp_path):
+    """``--corpus``: the committed fits of data/corpus_full resume with that corpus and are
+    refused with the default one (other seed); a chain task carrying the file fits frame 0
+    of that corpus as the committed file has it (a cold start, deterministic)."""
+    import shutil
+
+    import pytest
+
+    from vocaltract.errors import ConfigError
+    from vocaltract.inversion.corpus_full import DEFAULT_PATH
+    from vocaltract.inversion.fit_corpus import _fit_chain, fit_corpus
+    from vocaltract.paths import DATA_DIR
+
+    fits = DATA_DIR / "fits" / "corpus_full" / "corpus_cocontraction.npz"
+    out = tmp_path / "full.npz"
+    shutil.copy(fits, out)
+    before = FitsTable.load(out)
+    assert before.provenance["corpus_seed"] == 19980328
+    table = fit_corpus("cocontraction", out, jobs=1, frames="0:5", progress=False,
+                       corpus_path=DEFAULT_PATH)
+    np.testing.assert_array_equal(table.a["lam"], before.a["lam"])
+    with pytest.raises(ConfigError, match="corpus_seed"):
+        fit_corpus("cocontraction", out, jobs=1, frames="0:5", progress=False)
+    (i, row), = _fit_chain(("cocontraction", ([0], None, False), str(DEFAULT_PATH)))
+    assert i == 0 and row["success"]
+    np.testing.assert_allclose(row["landmarks"], before.a["landmarks"][0], atol=1e-5)
