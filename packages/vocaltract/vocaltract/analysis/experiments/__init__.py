@@ -1,5 +1,6 @@
 """The paper's analyses, reproduced: ``vocaltract experiments {commands,fibres,additivity,
-dynamics,costs,ablations,bootstrap,all} [--out DIR] [--quick] [--bag BAG]``.
+dynamics,costs,ablations,bootstrap,all} [--out DIR] [--quick] [--bag BAG] [--basis B]
+[--mesh RxC]``.
 
 One module per experiment of Sanguineti, Laboissiere & Ostry (1998), Sec. II:
 :mod:`.commands` (Fig. 5), :mod:`.fibres` (Fig. 6), :mod:`.additivity` (Fig. 7),
