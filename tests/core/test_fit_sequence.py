@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vocaltract.cli import main
-from vocaltract.inversion.fit_sequence import SequenceError, load_sequence
+from vocaltract.io.recordings.fit_sequence import SequenceError, load_sequence
 from vocaltract.io.bag import read_bag
 from vocaltract.io.bag.messages import bag_times
 from vocaltract.io.recordings import synthetic

@@ -134,7 +134,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "inversion.fit_corpus", "inversion.audit", "inversion.derive", "inversion.heldout",
     "inversion.fit_cli", "analysis.experiments",
     "analysis.stability", "io.maeda_convert", "io.docs", "io.recordings.importer",
-    "inversion.fit_sequence", "io.recordings.synthetic")
+    "io.recordings.fit_sequence", "io.recordings.synthetic")
 #: Modules that add subcommands of ``vocaltract acoustics`` the same way.
 ACOUSTICS_MODULES: tuple[str, ...] = ("acoustics.area_csv", "acoustics.vowels",
                                       "io.bag_synth")

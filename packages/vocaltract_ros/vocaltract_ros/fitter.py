@@ -21,7 +21,7 @@ surface, within 0.5 mm of its observed position in the criterion (``node_distanc
 largest point distance, ``contour_rms`` their RMS). The first fit of a stream (or a request
 with no earlier fit of the same points) finds where each point sits on the surface; the fits
 warm-started from it hold those positions, as glued coils do
-(:mod:`vocaltract.inversion.fit_sequence`).
+(:mod:`vocaltract.io.recordings.fit_sequence`).
 
 Live stream: the node subscribes to ``observed_frame`` (vocaltract_msgs/ObservedFrame, the
 request's fields with a header) and publishes each fit on ``fitted_frame``

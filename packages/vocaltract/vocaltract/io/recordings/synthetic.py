@@ -159,7 +159,7 @@ def cmd_synth_recording(args) -> int:
     out = {"out": args.out, "frames": int(len(t["time_s"])), "rotation_rad": t["rotation_rad"],
            "scale": t["scale"], "translation_m": t["translation_m"].tolist()}
     if args.check:
-        from vocaltract.inversion.fit_sequence import fit_sequence
+        from vocaltract.io.recordings.fit_sequence import fit_sequence
         from vocaltract.io.recordings.importer import import_recordings
 
         folder = Path(args.out)
