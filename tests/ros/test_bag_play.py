@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
-from vocaltract.io.bag import BagWriter, qos_dict
+from vocaltract.io.bag import BagWriter, qos_dict, read_bag
 from vocaltract.io.bag.messages import lambda_message, msgtype, typestore
 from vocaltract.physics.model import Model
 from vocaltract_msgs.msg import MuscleState
@@ -70,3 +70,37 @@ def test_a_bag_without_the_topics_is_refused(make_node, tmp_path, lambdas):
                                                   Parameter('topics', value=['/commands'])])
     with pytest.raises(PlayError, match='no .mcap'):
         make_node(BagPlayer, parameter_overrides=[Parameter('bag', value=str(tmp_path))])
+
+
+def test_an_imported_recording_is_fitted_live(make_node, namespace, tmp_path):
+    """vocaltract import's observed_bag played into a running fitter: every frame of a
+    synthetic XRMB session (pellets on a simulated tongue) is answered (fitted or, while the
+    first, cold fit finds the coils, skipped: the fitter fits the newest frame) by
+    successful fits whose coils are within 0.5 mm of their observed positions, the last
+    frame among them."""
+    from vocaltract.cli import main
+    from vocaltract.io.recordings import synthetic
+    from vocaltract_msgs.msg import FittedFrame
+    from vocaltract_ros.fitter import Fitter
+
+    frames = 10
+    synthetic.synth_recording(tmp_path, frames=frames, noise_m=5e-5, seed=2)
+    assert main(['import', 'xrmb', str(tmp_path / 'session.txy'), '--palate',
+                 str(tmp_path / 'session_pal.dat'), '--out', str(tmp_path / 'import')]) == 0
+    make_node(Fitter, namespace=namespace)
+    probe = make_node(namespace=namespace)
+    fitted = Collector(probe, FittedFrame, 'fitted_frame', qos=1000)
+    player = make_node(BagPlayer, namespace=namespace, parameter_overrides=[
+        Parameter('bag', value=str(tmp_path / 'import' / 'observed_bag')),
+        Parameter('topics', value=['/observed_frame']), Parameter('rate', value=0.05),
+        Parameter('wait_subscribers', value=1)])
+    wait_for(player.done.is_set, timeout=60, what='the bag played')
+    wait_for(lambda: len(fitted.messages) + sum(m.skipped for m in fitted.messages) >= frames,
+             timeout=240, what='every frame answered')
+    msgs = fitted.messages
+    assert len(msgs) + sum(m.skipped for m in msgs) == frames
+    last = read_bag(tmp_path / 'import' / 'observed_bag')['/observed_frame'].t[-1]
+    assert len(msgs) >= frames // 2
+    assert abs(msgs[-1].header.stamp.sec + 1e-9 * msgs[-1].header.stamp.nanosec - last) < 1e-6
+    assert all(m.success for m in msgs), [m.message for m in msgs if not m.success]
+    assert max(m.node_distance_max for m in msgs) <= 5e-4
