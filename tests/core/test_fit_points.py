@@ -12,6 +12,7 @@ from vocaltract.inversion.observation import FitInputError, Observation
 from vocaltract.paths import CONFIG_DIR
 from vocaltract.physics.model import Model
 
+#: The criterion's distance (config/fit.yaml, contour.node_tolerance_m) [m].
 NODE_TOL = yaml.safe_load((CONFIG_DIR / "fit.yaml").read_text())["contour"]["node_tolerance_m"]
 #: Material coordinates (node index units, root = 0) of four coils glued on the tongue.
 U_TRUE = np.array([1.3, 3.1, 4.6, 6.4])
@@ -19,13 +20,13 @@ NAMES = ("T4", "T3", "T2", "T1")
 
 
 @pytest.fixture(scope="module")
-def model():
-    return Model.from_config()
+def fitter():
+    return Fitter(Model.from_config())
 
 
 @pytest.fixture(scope="module")
-def fitter(model):
-    return Fitter(model)
+def model(fitter):
+    return fitter.model
 
 
 def _surface_point(model, q, u):
