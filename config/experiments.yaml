@@ -178,12 +178,12 @@ ablations:
          through the palate and pharynx walls)", model: {contact: {stiffness_n_per_m: 0.0}},
        experiments: [additivity, dynamics]}
     - {name: no passive tension, kind: model, what: "muscle.passive_tension_scale 0 (a factor on Table I's K_p of
-         MH, OP, RE; physics.system.build_kernel): passive tension off", model: {muscle: {passive_tension_scale: 0.0}},
+         MH, OP, RE; physics.kernel.build_kernel): passive tension off", model: {muscle: {passive_tension_scale: 0.0}},
        experiments: [additivity, dynamics]}
     - {name: no gravity, kind: model, what: gravity_m_per_s2 0, model: {gravity_m_per_s2: 0.0},
        experiments: [additivity, dynamics]}
     # The hyoid held: the corpus has no hyoid (config/fit.yaml bounds it), so its freedom is
-    # unobserved. A spring on q_h = [x_Gh, y_Gh, alpha_h] to its rest pose (physics.system,
+    # unobserved. A spring on q_h = [x_Gh, y_Gh, alpha_h] to its rest pose (physics.motion,
     # hyoid_hold_forces; not in the paper). Stiffness chosen by measurement: at the static
     # equilibria of Fig. 7 (20 starts, each with its +2 SD steps) and of each command at +-3 SD
     # (0 and 25 % cocontraction; 154 found free, 155 held), the free hyoid moves up to 11.5 mm /

@@ -300,7 +300,7 @@ def test_cocontraction_raises_every_fibre_force(real):
     100 %, static equilibria continued from one level to the next; and 100 % is where the
     first fibre's static force (eq. 2, unsaturated) reaches f_max (Sec. II D)."""
     from vocaltract.inversion.factors import static_posture
-    from vocaltract.physics.system import fibre_kinematics
+    from vocaltract.physics.kinematics import fibre_kinematics
 
     model, b, q0, f0, _ = real
     a = np.zeros(7)

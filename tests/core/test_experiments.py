@@ -248,7 +248,7 @@ def test_trial_list_names_existing_trajectory_files():
 def test_relative_to_jaw_keeps_a_jaw_fixed_point_fixed():
     from vocaltract.analysis.experiments.common import jaw_frame
     from vocaltract.physics.model import BONE_DOFS, Model
-    from vocaltract.physics.system import jaw_point
+    from vocaltract.physics.kinematics import jaw_point
     model = Model.from_config()
     q0 = model.rest_configuration()
     q1 = q0.copy()

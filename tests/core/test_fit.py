@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import yaml
 
-from vocaltract.physics import contact, maeda, system
+from vocaltract.physics import contact, kinematics, maeda
 
 from vocaltract.inversion import corpus
 from vocaltract.inversion.fit import (FitInputError, FitResult, Fitter, Observation, _equilibrium,
@@ -81,7 +81,7 @@ def test_forces_follow_eq2_and_costs(model, fits, fitter, frames):
     muscles without one), all recomputed here."""
     k = model.kernel
     for r in fits:
-        length, _ = system.fibre_kinematics(k, r.q, np.zeros(model.ndof))
+        length, _ = kinematics.fibre_kinematics(k, r.q, np.zeros(model.ndof))
         act = np.maximum(length - r.lam, 0.0)
         expect = np.minimum(k.rho * (np.exp(k.c * act) - 1.0), k.f_max)
         np.testing.assert_allclose(expect, r.force, atol=1e-9 * k.f_max.max())
@@ -91,7 +91,7 @@ def test_forces_follow_eq2_and_costs(model, fits, fitter, frames):
     force_fitter = Fitter(model, cost="force")
     r = force_fitter.fit(Observation.from_corpus_frame(frames[0]), warm=fits[0])
     assert r.success, r.message
-    length, _ = system.fibre_kinematics(k, r.q, np.zeros(model.ndof))
+    length, _ = kinematics.fibre_kinematics(k, r.q, np.zeros(model.ndof))
     fv0 = force_velocity(np.zeros(k.n_fibres), k.l_rest, k.fv)     # fv at zero velocity
     w = model.params["muscle"]["passive_rounding_m"]       # K_p [l - l_rest]^+, rounded
     tension = fv0 * r.force + k.k_p * w * np.logaddexp(0.0, (length - k.l_rest) / w)
@@ -457,7 +457,7 @@ def test_static_jacobian_matches_central_differences(model, fitter):
         q[d:d + 2] = c - 1e-3 * np.sign(s) * (q[d:d + 2] - c) / abs(s)
         a = rng.uniform(0.0, 0.3, k.n_fibres) * k.f_max
         assert np.abs(model.contact_forces(model.state_from(q))[node]).max() > 1.0
-        length, _ = system.fibre_kinematics(k, q, np.zeros_like(q))
+        length, _ = kinematics.fibre_kinematics(k, q, np.zeros_like(q))
         assert np.any(length > k.l_rest)            # the passive stiffness takes part
         _, jac = _equilibrium_and_jacobian(k, q, a, steps)
         ref = np.empty_like(jac)

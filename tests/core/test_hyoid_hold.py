@@ -4,7 +4,7 @@ the three hyoid DOF, against what a spring must do whatever the rest of the mode
 import numpy as np
 import pytest
 
-from vocaltract.physics import system
+from vocaltract.physics import inertia, linearisation, motion
 from vocaltract.physics.model import Model
 from test_system import poses
 
@@ -51,13 +51,13 @@ def test_zero_stiffness_changes_nothing(free):
     assert np.all(kf.hyoid_hold == 0.0)
     for q, qd, f in states(free):
         for with_muscles in (False, True):
-            a = system.forces(kf, q, qd, f, with_muscles, True)
-            b = system.forces(kz, q, qd, f, with_muscles, True)
+            a = motion.forces(kf, q, qd, f, with_muscles, True)
+            b = motion.forces(kz, q, qd, f, with_muscles, True)
             for x, y in zip(a, b):
                 assert np.array_equal(x, y)
-        assert np.array_equal(system.newton_matrix(kf, q, qd, f, 1e-3),
-                              system.newton_matrix(kz, q, qd, f, 1e-3))
-        assert system.energy(kf, q, qd) == system.energy(kz, q, qd)
+        assert np.array_equal(linearisation.newton_matrix(kf, q, qd, f, 1e-3),
+                              linearisation.newton_matrix(kz, q, qd, f, 1e-3))
+        assert motion.energy(kf, q, qd) == motion.energy(kz, q, qd)
     lam = np.tile(0.95 * free.rest_lengths(), (50, 1))
     ya = free.simulate(lam, 0.05, record_every=10).q
     yb = zero.simulate(lam, 0.05, record_every=10).q
@@ -72,8 +72,8 @@ def test_spring_force_is_minus_the_gradient_of_its_energy(free, hold):
     h = kh.ih
     eps = np.array([1e-6, 1e-6, 1e-5])
     for q, qd, f in states(free):
-        extra = (system.forces(kh, q, qd, f, True, True)[0]
-                 - system.forces(kf, q, qd, f, True, True)[0])
+        extra = (motion.forces(kh, q, qd, f, True, True)[0]
+                 - motion.forces(kf, q, qd, f, True, True)[0])
         grad = np.zeros(kh.ndof)
         for c in range(3):
             qp, qm = q.copy(), q.copy()
@@ -83,16 +83,16 @@ def test_spring_force_is_minus_the_gradient_of_its_energy(free, hold):
                 2 * eps[c])
         assert np.allclose(extra, -grad, rtol=1e-6, atol=1e-9)
         assert np.all(extra[:h] == 0.0) and np.all(extra[h + 3:] == 0.0)
-        assert np.isclose(system.energy(kh, q, qd) - system.energy(kf, q, qd),
+        assert np.isclose(motion.energy(kh, q, qd) - motion.energy(kf, q, qd),
                           spring_energy(q, h, kh.g0), rtol=1e-9, atol=1e-12)
-        dk = (system.linearised_matrix(kh, q, qd, f, 0.0, 0.0, 1.0, True)
-              - system.linearised_matrix(kf, q, qd, f, 0.0, 0.0, 1.0, True))
+        dk = (linearisation.linearised_matrix(kh, q, qd, f, 0.0, 0.0, 1.0, True)
+              - linearisation.linearised_matrix(kf, q, qd, f, 0.0, 0.0, 1.0, True))
         jac = np.zeros((3, 3))
         for c in range(3):
             qp = q.copy()
             qp[h + c] += eps[c]
-            jac[:, c] = -(system.forces(kh, qp, qd, f, True, True)[0][h:h + 3]
-                          - system.forces(kf, qp, qd, f, True, True)[0][h:h + 3]
+            jac[:, c] = -(motion.forces(kh, qp, qd, f, True, True)[0][h:h + 3]
+                          - motion.forces(kf, qp, qd, f, True, True)[0][h:h + 3]
                           - extra[h:h + 3]) / eps[c]
         assert np.allclose(dk[h:h + 3, h:h + 3], jac, rtol=1e-6, atol=1e-6)
         dk[h:h + 3, h:h + 3] = 0.0
@@ -107,17 +107,17 @@ def test_held_hyoid_conserves_energy():
     k, n = model.kernel, model.ndof
 
     def f(t, y):
-        gen, _ = system.passive_forces(k, y[:n], y[n:], True)
-        return np.concatenate([y[n:], np.linalg.solve(system.mass_matrix(k, y[:n]), gen)])
+        gen, _ = motion.passive_forces(k, y[:n], y[n:], True)
+        return np.concatenate([y[n:], np.linalg.solve(inertia.mass_matrix(k, y[:n]), gen)])
 
     y0 = np.concatenate([model.rest_configuration(), np.zeros(n)])
     y0[n + k.ih] = 0.05          # hyoid velocity, m/s
     y0[n + k.ih + 2] = 2.0       # hyoid rotation rate, rad/s
     sol = solve_ivp(f, (0.0, 0.2), y0, method="DOP853", rtol=1e-9, atol=1e-12)
-    energies = np.array([system.energy(k, y[:n], y[n:]) for y in sol.y.T])
+    energies = np.array([motion.energy(k, y[:n], y[n:]) for y in sol.y.T])
     spring = 0.5 * np.sum(k.hyoid_hold * (sol.y[k.ih:k.ih + 3].T - np.r_[k.g0, 0.0]) ** 2,
                           axis=1)
-    kinetic0 = 0.5 * y0[n:] @ system.mass_times(k, y0[:n], y0[n:])
+    kinetic0 = 0.5 * y0[n:] @ motion.mass_times(k, y0[:n], y0[n:])
     assert spring.max() > 0.05 * kinetic0          # the spring takes part
     assert np.ptp(energies) < 0.01 * kinetic0
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from vocaltract.physics import bones, contact, system
+from vocaltract.physics import bones, contact, inertia, kinematics, linearisation, motion
 from vocaltract.physics.model import Model
 
 
@@ -34,12 +34,12 @@ def poses(model, count=5, seed=1):
 
 def test_mass_matrix_symmetric_positive_definite(model):
     for q in poses(model):
-        m = system.mass_matrix(model.kernel, q)
+        m = inertia.mass_matrix(model.kernel, q)
         assert np.allclose(m, m.T, rtol=0, atol=1e-15)
         assert np.linalg.eigvalsh(m).min() > 0
         # M(Q) a computed without assembling M agrees with the assembled matrix
         a = np.linspace(-1, 1, model.ndof)
-        assert np.allclose(system.mass_times(model.kernel, q, a), m @ a, rtol=1e-12,
+        assert np.allclose(motion.mass_times(model.kernel, q, a), m @ a, rtol=1e-12,
                            atol=1e-15)
 
 
@@ -47,8 +47,8 @@ def test_jaw_inertia_is_eq_a1(model):
     """The jaw block of M(Q), less the tongue's share, is the matrix (A1)."""
     k, g = model.kernel, model.geometry
     for q in poses(model):
-        m = system.mass_matrix(k, q)
-        tongue_only = m - system.mass_matrix(k._replace(m_jaw=0.0, i_jaw_com=0.0), q)
+        m = inertia.mass_matrix(k, q)
+        tongue_only = m - inertia.mass_matrix(k._replace(m_jaw=0.0, i_jaw_com=0.0), q)
         a1 = bones.jaw_mass_matrix(q[k.ij:k.ij + 2], np.asarray(g.jaw_com) - g.jaw_condyle,
                                    model.params["jaw"]["mass_kg"],
                                    model.params["jaw"]["inertia_about_condyle_kg_m2"],
@@ -88,7 +88,7 @@ def christoffel_terms(model, q, qd, h=1e-6):
     for i in range(n):
         e = np.zeros(n)
         e[i] = h
-        dm[:, :, i] = (system.mass_matrix(k, q + e) - system.mass_matrix(k, q - e)) / (2 * h)
+        dm[:, :, i] = (inertia.mass_matrix(k, q + e) - inertia.mass_matrix(k, q - e)) / (2 * h)
     c = 0.5 * (np.einsum("ijk,k->ij", dm, qd) + np.einsum("ikj,k->ij", dm, qd)
                - np.einsum("jki,k->ij", dm, qd))
     return c, np.einsum("ijk,k->ij", dm, qd)
@@ -104,8 +104,8 @@ def test_velocity_terms_are_christoffel(free_model):
         qd[k.ij + 1] = 3.0
         qd[k.ih + 2] = -4.0
         c, mdot = christoffel_terms(free_model, q, qd)
-        g0, _ = system.passive_forces(k, q, np.zeros_like(qd), False)
-        g1, _ = system.passive_forces(k, q, qd, False)
+        g0, _ = motion.passive_forces(k, q, np.zeros_like(qd), False)
+        g1, _ = motion.passive_forces(k, q, qd, False)
         kernel_cqd = g0 - g1
         assert np.allclose(kernel_cqd, c @ qd, rtol=1e-6, atol=1e-7 * np.abs(c @ qd).max())
         skew = mdot - 2 * c
@@ -118,16 +118,16 @@ def test_energy_is_conserved_without_muscles_and_damping(free_model):
     k, n = free_model.kernel, free_model.ndof
 
     def f(t, y):
-        gen, _ = system.passive_forces(k, y[:n], y[n:], True)
-        return np.concatenate([y[n:], np.linalg.solve(system.mass_matrix(k, y[:n]), gen)])
+        gen, _ = motion.passive_forces(k, y[:n], y[n:], True)
+        return np.concatenate([y[n:], np.linalg.solve(inertia.mass_matrix(k, y[:n]), gen)])
 
     y0 = np.concatenate([free_model.rest_configuration(), np.zeros(n)])
     y0[n + k.ij + 1] = 0.5       # jaw rotation rate, rad/s
     y0[n + k.ih] = 0.05          # hyoid velocity, m/s
     y0[n + 1:n + k.ij:2] += 0.1  # tongue nodes upwards, m/s
     sol = solve_ivp(f, (0.0, 0.3), y0, method="DOP853", rtol=1e-9, atol=1e-12)
-    energies = np.array([system.energy(k, y[:n], y[n:]) for y in sol.y.T])
-    kinetic0 = 0.5 * y0[n:] @ system.mass_times(k, y0[:n], y0[n:])
+    energies = np.array([motion.energy(k, y[:n], y[n:]) for y in sol.y.T])
+    kinetic0 = 0.5 * y0[n:] @ motion.mass_times(k, y0[:n], y0[n:])
     moved = np.ptp(sol.y[:n], axis=1).max()
     assert moved > 1e-3                           # it really moved
     assert np.ptp(energies) < 0.01 * kinetic0     # < 1 % of the energy in motion
@@ -162,7 +162,7 @@ def test_tongue_thrown_upwards_stops_at_the_palate():
     qd = np.zeros(n)
     qd[1:k.ij:2] = 1.5                           # every free node upwards at 1.5 m/s
     state = model.state_from(model.rest_configuration(), qd)
-    t0 = 0.5 * qd @ system.mass_times(k, state.y[:n], qd)
+    t0 = 0.5 * qd @ motion.mass_times(k, state.y[:n], qd)
     bound = np.sqrt(2 * t0 / k.k_contact) + k.contact_width
     deepest, touched = 0.0, False
     for _ in range(60):
@@ -184,18 +184,18 @@ def test_fibre_jacobian_and_rates_match_finite_differences(model):
     k = model.kernel
     rng = np.random.default_rng(5)
     for q in poses(model, count=2):
-        jl = system.fibre_jacobian(k, q)
+        jl = kinematics.fibre_jacobian(k, q)
         h = 1e-7
         fd = np.empty_like(jl)
         for i in range(model.ndof):
             e = np.zeros(model.ndof)
             e[i] = h
-            lp, _ = system.fibre_kinematics(k, q + e, np.zeros_like(q))
-            lm, _ = system.fibre_kinematics(k, q - e, np.zeros_like(q))
+            lp, _ = kinematics.fibre_kinematics(k, q + e, np.zeros_like(q))
+            lm, _ = kinematics.fibre_kinematics(k, q - e, np.zeros_like(q))
             fd[:, i] = (lp - lm) / (2 * h)
         assert np.allclose(jl, fd, atol=1e-6)
         qd = rng.normal(size=model.ndof)
-        _, rate = system.fibre_kinematics(k, q, qd)
+        _, rate = kinematics.fibre_kinematics(k, q, qd)
         assert np.allclose(rate, jl @ qd, atol=1e-12)
 
 
@@ -226,15 +226,15 @@ def test_muscle_model_shapes():
 def test_envelope_factor_solves_the_newton_matrix():
     """The envelope LDL^T factor of the Newton matrix (12 x 16 mesh, a moving, loaded
     state) solves it as numpy's dense solver does: the envelope of
-    :func:`system.newton_pattern` holds every nonzero of the matrix."""
+    :func:`linearisation.newton_pattern` holds every nonzero of the matrix."""
     from vocaltract.physics import envelope
     m = Model.from_config(12, 16)
     k = m.kernel
     rng = np.random.default_rng(3)
     q = m.rest_configuration() + 1e-4 * rng.standard_normal(k.ndof)
     qd = 1e-2 * rng.standard_normal(k.ndof)
-    s = system.newton_matrix(k, q, qd, np.full(k.n_fibres, 2.0), 2e-3 / 3)
-    first, ptr = envelope.envelope(system.newton_pattern(k), k.ndof)
+    s = linearisation.newton_matrix(k, q, qd, np.full(k.n_fibres, 2.0), 2e-3 / 3)
+    first, ptr = envelope.envelope(linearisation.newton_pattern(k), k.ndof)
     rows, cols = np.nonzero(np.tril(s))
     assert np.all(cols >= first[rows])                    # nothing outside the envelope
     low, diag = np.zeros(ptr[-1]), np.zeros(k.ndof)
@@ -260,7 +260,7 @@ def test_envelope_and_dense_newton_matrices_give_the_same_motion():
 
 
 def test_observables_are_the_parts_of_the_dynamics(model):
-    """system.observables (the simulator's one call per published state) against the
+    """motion.observables (the simulator's one call per published state) against the
     generalised-force path (contact forces of ``dynamics``), the kinematics and eq. (1)."""
     k, n = model.kernel, model.ndof
     rng = np.random.default_rng(4)
@@ -272,16 +272,16 @@ def test_observables_are_the_parts_of_the_dynamics(model):
         l_del = model.rest_lengths() * rng.uniform(0.9, 1.1, size=k.n_fibres)
         ld_del = rng.normal(scale=0.01, size=k.n_fibres)
         offset = np.asarray(model.geometry.jaw_mn, float) - k.c0
-        x, v, fc, mn, length, rate, act, tension = system.observables(
+        x, v, fc, mn, length, rate, act, tension = motion.observables(
             k, q, qd, force_state, l_del, ld_del, lam, True, offset)
-        _, fc_dynamics = system.passive_forces(k, q, qd, True)
+        _, fc_dynamics = motion.passive_forces(k, q, qd, True)
         assert np.abs(fc_dynamics).max() > 0.0
         np.testing.assert_array_equal(fc, fc_dynamics)
-        x_ref, v_ref, _ = system.node_states(k, q, qd)
+        x_ref, v_ref, _ = kinematics.node_states(k, q, qd)
         np.testing.assert_array_equal(x, x_ref)
         np.testing.assert_array_equal(v, v_ref)
         np.testing.assert_array_equal(mn, model.landmarks_q(q)["MN"])
-        np.testing.assert_array_equal((length, rate), system.fibre_kinematics(k, q, qd))
+        np.testing.assert_array_equal((length, rate), kinematics.fibre_kinematics(k, q, qd))
         # eq. (1): A = [l(t - d) - lambda + mu ldot(t - d)]^+
         np.testing.assert_allclose(act, np.maximum(l_del - lam + k.mu * ld_del, 0.0),
                                    rtol=0, atol=1e-15)

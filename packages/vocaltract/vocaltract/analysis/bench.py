@@ -21,7 +21,7 @@ import numpy as np
 from numba import njit
 
 from vocaltract.analysis import reference
-from vocaltract.physics import integrate, muscles, system
+from vocaltract.physics import integrate, kinematics, motion, muscles
 from vocaltract.physics.model import Model
 
 TONIC_M = 0.003
@@ -270,51 +270,51 @@ def _kernel_dispatch(kern):
 def _kinematics(kern, q, qd, reps):
     acc = 0.0
     for _ in range(reps):
-        x, _, _, _, _, _ = system.node_points(kern, q, qd)
-        pp, _, _, _, _, _ = system.fibre_points(kern, q, qd)
+        x, _, _, _, _, _ = kinematics.node_points(kern, q, qd)
+        pp, _, _, _, _, _ = kinematics.fibre_points(kern, q, qd)
         acc += x[0, 0] + pp[0, 0]
     return acc
 
 
 @njit(cache=True)
 def _fibres(kern, q, qd, force, reps):
-    pp, pv, _, pj, pd, pn = system.fibre_points(kern, q, qd)
+    pp, pv, _, pj, pd, pn = kinematics.fibre_points(kern, q, qd)
     acc = 0.0
     for _ in range(reps):
         gen = np.zeros(kern.ndof)
-        length, rate = system.segment_sums(kern, pp, pv)
+        length, rate = kinematics.segment_sums(kern, pp, pv)
         tension = muscles.fibre_tension(force, length, rate, kern.l_rest, kern.fv,
                                         kern.k_p, kern.passive_width) + kern.b_visc * rate
-        system.apply_tensions(kern, pp, pj, pd, pn, tension, gen)
+        motion.apply_tensions(kern, pp, pj, pd, pn, tension, gen)
         acc += gen[0]
     return acc
 
 
 @njit(cache=True)
 def _fe(kern, q, qd, reps):
-    x, v, b, jac, dofs, nd = system.node_points(kern, q, qd)
+    x, v, b, jac, dofs, nd = kinematics.node_points(kern, q, qd)
     accel = qd.copy()
     acc = 0.0
     for _ in range(reps):
-        fn, ma_nodes = system.tongue_forces(
+        fn, ma_nodes = motion.tongue_forces(
             kern, x.ravel(), v.ravel(), b.ravel(),
-            system.nodal_accelerations(kern, jac, dofs, nd, accel))
+            motion.nodal_accelerations(kern, jac, dofs, nd, accel))
         gen = np.zeros(kern.ndof)
         ma = np.zeros(kern.ndof)
         for i in range(kern.n_nodes):
-            system.add_jt(gen, jac[i], dofs[i], nd[i], fn[i, 0], fn[i, 1])
-            system.add_jt(ma, jac[i], dofs[i], nd[i], ma_nodes[2 * i], ma_nodes[2 * i + 1])
+            kinematics.add_jt(gen, jac[i], dofs[i], nd[i], fn[i, 0], fn[i, 1])
+            kinematics.add_jt(ma, jac[i], dofs[i], nd[i], ma_nodes[2 * i], ma_nodes[2 * i + 1])
         acc += gen[0] + ma[0]
     return acc
 
 
 @njit(cache=True)
 def _contact(kern, q, qd, reps):
-    x, _, _, _, _, _ = system.node_points(kern, q, qd)
+    x, _, _, _, _, _ = kinematics.node_points(kern, q, qd)
     acc = 0.0
     for _ in range(reps):
         fc = np.zeros((kern.n_nodes, 2))
-        system.contact_nodal(kern, x, fc)
+        motion.contact_nodal(kern, x, fc)
         acc += fc[0, 0]
     return acc
 

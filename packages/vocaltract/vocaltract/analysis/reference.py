@@ -5,8 +5,8 @@ reference uses the method of steps: on each interval ``[k d, (k + 1) d]`` the de
 fibre lengths and rates come from the dense output of the previous interval (constant
 history before ``t0``), so the ODE solved on each interval is delay-free. With the
 delay-free model variant it is a single ``solve_ivp`` call. The Jacobian that BDF needs is
-a compiled forward difference (:func:`vocaltract.physics.system.rhs_jacobian`) instead of scipy's
-column-by-column one through Python.
+a compiled forward difference (:func:`vocaltract.physics.first_order.rhs_jacobian`) instead of
+scipy's column-by-column one through Python.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from vocaltract.physics import system
+from vocaltract.physics import first_order, kinematics
 
 
 def solve(model, lambda_of_t, duration: float, state=None, rtol: float = 1e-8,
@@ -51,10 +51,10 @@ def solve(model, lambda_of_t, duration: float, state=None, rtol: float = 1e-8,
     nfev = 0
     if delay == 0.0:
         def fun(t, y):
-            return system.rhs(kern, y, lambda_of_t(t), zeros, zeros, False)
+            return first_order.rhs(kern, y, lambda_of_t(t), zeros, zeros, False)
 
         def jac(t, y):
-            return system.rhs_jacobian(kern, y, lambda_of_t(t), zeros, zeros, False, scale)
+            return first_order.rhs_jacobian(kern, y, lambda_of_t(t), zeros, zeros, False, scale)
         sol = solve_ivp(fun, (t0, t_end), state.y, method="BDF", rtol=rtol, atol=atol,
                         t_eval=t_eval, jac=jac)
         if not sol.success:
@@ -71,7 +71,7 @@ def solve(model, lambda_of_t, duration: float, state=None, rtol: float = 1e-8,
         for a, b, dense in reversed(segments):
             if a <= td <= b + 1e-15:
                 yd = dense(td)
-                return system.fibre_kinematics(kern, yd[:n], yd[n:2 * n])
+                return kinematics.fibre_kinematics(kern, yd[:n], yd[n:2 * n])
         raise RuntimeError(f"no history at t = {td}")
 
     y = state.y.copy()
@@ -81,11 +81,11 @@ def solve(model, lambda_of_t, duration: float, state=None, rtol: float = 1e-8,
 
         def fun(t, yy):
             l_d, ld_d = delayed(t)
-            return system.rhs(kern, yy, lambda_of_t(t), l_d, ld_d, True)
+            return first_order.rhs(kern, yy, lambda_of_t(t), l_d, ld_d, True)
 
         def jac(t, yy):
             l_d, ld_d = delayed(t)
-            return system.rhs_jacobian(kern, yy, lambda_of_t(t), l_d, ld_d, True, scale)
+            return first_order.rhs_jacobian(kern, yy, lambda_of_t(t), l_d, ld_d, True, scale)
         sol = solve_ivp(fun, (t_a, t_b), y, method="BDF", rtol=rtol, atol=atol,
                         dense_output=True, jac=jac)
         if not sol.success:

@@ -38,7 +38,7 @@ from dataclasses import replace
 import numpy as np
 from scipy.sparse.linalg import LinearOperator, eigs
 
-from vocaltract.physics import system
+from vocaltract.physics import inertia, kinematics
 from vocaltract.physics.model import Model
 
 #: Newton tolerances tight enough for finite differences of the step map.
@@ -65,8 +65,8 @@ def engaged(model: Model, lambdas: np.ndarray, q: np.ndarray,
             engage_m: float = ENGAGE_M) -> np.ndarray:
     """``lambdas`` (n_fibres,) m with each fibre within ``engage_m`` of its threshold at the
     configuration ``q`` moved to ``l(q) - engage_m`` (see the module docstring)."""
-    length, _ = system.fibre_kinematics(model.kernel, np.asarray(q, float),
-                                        np.zeros(model.ndof))
+    length, _ = kinematics.fibre_kinematics(model.kernel, np.asarray(q, float),
+                                            np.zeros(model.ndof))
     lam = np.array(lambdas, float)
     near = np.abs(length - lam) < engage_m
     lam[near] = length[near] - engage_m
@@ -127,7 +127,7 @@ def step_map_modes(model: Model, lambdas: np.ndarray, count: int = 6,
     order = np.argsort(-rate)
     n, k = model.ndof, model.kernel
     velocity = (vectors[:, order].T * scale)[:, n:2 * n]
-    mass = system.mass_matrix(k, start.y[:n])
+    mass = inertia.mass_matrix(k, start.y[:n])
     blocks = [np.arange(k.ij), np.arange(k.ij, k.ih), np.arange(k.ih, k.il),
               np.array([k.il])]
     energy = np.array([[np.real(np.conj(v[b]) @ mass[np.ix_(b, b)] @ v[b]) for b in blocks]

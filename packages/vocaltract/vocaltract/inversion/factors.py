@@ -420,7 +420,7 @@ def static_jacobians(model, lam: np.ndarray, q: np.ndarray, h: float = 1e-4):
     lambda: ``(G, R)`` with ``G`` (2 P, 36) the displacement of :func:`system_points` (x, y
     of each) per lambda change (m per m) and ``R`` (36, 36) the static activations'
     ``d(l(Q) - lambda)/d(lambda)`` (eq. 1 at rest, before the clip at zero)."""
-    from vocaltract.physics.system import fibre_kinematics
+    from vocaltract.physics.kinematics import fibre_kinematics
 
     def values(lam_):
         qq, _, _ = static_posture(model, lam_, q)
@@ -480,7 +480,7 @@ def cocontraction_path(model, mean: np.ndarray, direction: np.ndarray, q_mean: n
     :class:`CocontractionPathError` if the equilibrium is lost on the way.
     """
     kern = model.kernel
-    from vocaltract.physics.system import fibre_kinematics
+    from vocaltract.physics.kinematics import fibre_kinematics
 
     def saturation(s, q0):
         """max_i unsaturated eq. (2) force / f_max at distance s, and the equilibrium."""
@@ -595,7 +595,7 @@ def _cocontraction(model, mean: np.ndarray, q_mean: np.ndarray, commands: np.nda
     motion, and the level forces; raises :class:`FactorAnalysisError` when no iteration
     passes."""
     from vocaltract.physics.model import LAMBDA_SATURATED_RATIO
-    from vocaltract.physics.system import fibre_kinematics
+    from vocaltract.physics.kinematics import fibre_kinematics
     k = model.kernel
     G, R = static_jacobians(model, mean, q_mean)
     n = 2 * k.n_nodes

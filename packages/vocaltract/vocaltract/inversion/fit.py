@@ -85,7 +85,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from vocaltract.physics import contact, maeda, system
+from vocaltract.physics import contact, kinematics, linearisation, maeda, motion
 from vocaltract.errors import ConfigError, VocalTractError
 from vocaltract.physics.model import BONE_DOFS
 from vocaltract.paths import CONFIG_DIR, read_yaml
@@ -357,7 +357,7 @@ def polyline_distances(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
 def _equilibrium_and_jacobian(kern, q, a, steps):
     """``F(Q, a)`` (ndof,) of eq. (A7) at rest and ``dF/dQ`` (ndof, ndof).
 
-    :func:`system.linearised_matrix` (``-K`` of the tongue FE and the fibres) is exact but
+    :func:`linearisation.linearised_matrix` (``-K`` of the tongue FE and the fibres) is exact but
     for the terms it leaves out: the palate contact of a node whose nearest wall point is a
     vertex, and the rotation of the bones' point Jacobians, ``sum_p f_p . d2 p / dq2``,
     which is nonzero only on three diagonal entries (jaw ``x0`` through the curved condyle
@@ -368,9 +368,9 @@ def _equilibrium_and_jacobian(kern, q, a, steps):
     DOF together (``steps`` (ndof,), m or rad), less their exact off-diagonal couplings.
     """
     zero = np.zeros(kern.ndof)
-    base, _, _ = system.forces(kern, q, zero, a, True, True)
-    jac = -system.linearised_matrix(kern, q, zero, a, 0.0, 0.0, 1.0, False)
-    x, _, _, pj, pd, pn = system.node_points(kern, q, zero)
+    base, _, _ = motion.forces(kern, q, zero, a, True, True)
+    jac = -linearisation.linearised_matrix(kern, q, zero, a, 0.0, 0.0, 1.0, False)
+    x, _, _, pj, pd, pn = kinematics.node_points(kern, q, zero)
     h = steps[0]                                   # a length step (a tongue coordinate)
     stiff = np.zeros((2, 2))
     for i in kern.contact_nodes:
@@ -398,7 +398,7 @@ def _equilibrium_and_jacobian(kern, q, a, steps):
     qq = q.copy()
     for r in rot:
         qq[r] += steps[r]
-    g, _, _ = system.forces(kern, qq, zero, a, True, True)
+    g, _, _ = motion.forces(kern, qq, zero, a, True, True)
     for r in rot:
         known = 0.0
         for s in rot:
@@ -410,7 +410,7 @@ def _equilibrium_and_jacobian(kern, q, a, steps):
 
 @njit(cache=True)
 def _equilibrium(kern, q, a):
-    g, _, _ = system.forces(kern, q, np.zeros(kern.ndof), a, True, True)
+    g, _, _ = motion.forces(kern, q, np.zeros(kern.ndof), a, True, True)
     return g
 
 
@@ -489,13 +489,13 @@ class Fitter:
     def forces_from_lambda(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """Static active force ``a`` (36,) N of eq. (2) for ``lam`` at ``q``."""
         k = self.model.kernel
-        length, _ = system.fibre_kinematics(k, q, np.zeros(k.ndof))
-        return system.muscle_drive(k, np.asarray(lam, float), length, np.zeros_like(length))
+        length, _ = kinematics.fibre_kinematics(k, q, np.zeros(k.ndof))
+        return motion.muscle_drive(k, np.asarray(lam, float), length, np.zeros_like(length))
 
     def lambda_from_forces(self, q: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``lambda = l(Q) - ln(1 + a / rho) / c`` (m): the inverse of eq. (2) at rest."""
         k = self.model.kernel
-        length, _ = system.fibre_kinematics(k, q, np.zeros(k.ndof))
+        length, _ = kinematics.fibre_kinematics(k, q, np.zeros(k.ndof))
         return length - np.log1p(np.clip(a, 0.0, k.f_max) / k.rho) / k.c
 
     def residual_terms(self, q: np.ndarray, lam: np.ndarray) -> tuple[float, float]:
@@ -504,8 +504,8 @@ class Fitter:
         k = self.model.kernel
         zero = np.zeros(k.ndof)
         total = self.model.static_forces(q, lam)
-        passive, _ = system.passive_forces(k, q, zero, False)
-        with_contact, _ = system.passive_forces(k, q, zero, True)
+        passive, _ = motion.passive_forces(k, q, zero, False)
+        with_contact, _ = motion.passive_forces(k, q, zero, True)
         terms = np.abs(np.concatenate([passive, with_contact - passive,
                                        total - with_contact]))
         res = float(np.max(np.abs(total)))
@@ -775,7 +775,7 @@ class Fitter:
         a = np.clip(a_raw, 0.0, k.f_max)
         lam = self.lambda_from_forces(q, a)
         res, rel = self.residual_terms(q, lam)
-        length, _ = system.fibre_kinematics(k, q, np.zeros(k.ndof))
+        length, _ = kinematics.fibre_kinematics(k, q, np.zeros(k.ndof))
         contour, sigma = frame["contour"], frame["sigma"]
         x_up = self.model.node_positions_q(q)[self.upper]
         node = polyline_distances(x_up, contour)

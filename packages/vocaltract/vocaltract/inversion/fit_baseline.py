@@ -36,7 +36,7 @@ import numpy as np
 from scipy import linalg, optimize
 from scipy.interpolate import CubicSpline
 
-from vocaltract.physics import system
+from vocaltract.physics import kinematics
 from vocaltract.inversion.fit import (COSTS, FitInputError, FitResult, Fitter, Observation,
                                       _equilibrium, _equilibrium_and_jacobian, polyline_distances)
 from vocaltract.inversion.fit_nlp import (ANGLE_UNIT as _ANGLE_UNIT, MM as _MM,
@@ -198,8 +198,8 @@ class _Problem:
         else:
             self.q = q.copy()                               # next inner solve starts here
         g, kq = self._jacobian(q, a)
-        jl = system.fibre_jacobian(self.k, q)
-        length, _ = system.fibre_kinematics(self.k, q, np.zeros(self.k.ndof))
+        jl = kinematics.fibre_jacobian(self.k, q)
+        length, _ = kinematics.fibre_kinematics(self.k, q, np.zeros(self.k.ndof))
         ntheta = self.nz
         dq_p = self.prescribed_dq(s, ntheta)
         df_a = np.zeros((self.k.ndof, ntheta))
@@ -405,7 +405,7 @@ class _FullSpace:
         dq = p.prescribed_dq(zf[p.sl_s] * _MM, self.nz)
         dq[p.I, np.arange(self.sl_q.start, self.sl_q.stop)] = _MM
         jac = kq @ dq
-        jac[:, p.sl_a] += p.force_jacobian(system.fibre_jacobian(k, q))
+        jac[:, p.sl_a] += p.force_jacobian(kinematics.fibre_jacobian(k, q))
         return jac * p.row_scale[:, None]
 
 
@@ -719,7 +719,7 @@ class BaselineFitter(Fitter):
         q, a, s = prob._eval(z)[:3]
         lam = self.lambda_from_forces(q, a)
         res, rel = self.residual_terms(q, lam)
-        length, _ = system.fibre_kinematics(self.model.kernel, q, np.zeros(self.model.ndof))
+        length, _ = kinematics.fibre_kinematics(self.model.kernel, q, np.zeros(self.model.ndof))
         cost = prob.cost_terms(q, a, length)
         x_up = self.model.node_positions_q(q)[self.upper]
         covered = (prob.sigma >= s[0] - 1e-12) & (prob.sigma <= s[-1] + 1e-12)

@@ -70,7 +70,7 @@ import time
 
 import numpy as np
 from numba import njit
-from vocaltract.physics import bones, system
+from vocaltract.physics import bones, kinematics
 from vocaltract.physics.model import BONE_DOFS
 from vocaltract.physics.muscles import passive_force, passive_stiffness
 
@@ -409,18 +409,18 @@ class FrameNLP:
     def _jacobians(self, d: dict) -> dict:
         if "K" not in d:
             d["F"], d["K"] = _jacobian(self.k, d["q"], d["a"], self.fitter.fd_steps)
-            d["jl"] = system.fibre_jacobian(self.k, d["q"])
+            d["jl"] = kinematics.fibre_jacobian(self.k, d["q"])
         return d
 
     def _lengths(self, d: dict) -> np.ndarray:
         if "l" not in d:
-            d["l"], _ = system.fibre_kinematics(self.k, d["q"], np.zeros(self.nq))
+            d["l"], _ = kinematics.fibre_kinematics(self.k, d["q"], np.zeros(self.nq))
         return d["l"]
 
     def _points(self, d: dict):
         """Fibre points' positions (P, 2), Jacobians (P, 2, 3) and DOF (P, 3), (P,)."""
         if "p" not in d:
-            pos, _, _, jac, dofs, nd = system.fibre_points(self.k, d["q"], np.zeros(self.nq))
+            pos, _, _, jac, dofs, nd = kinematics.fibre_points(self.k, d["q"], np.zeros(self.nq))
             d["p"] = (pos, jac, dofs, nd)
         return d["p"]
 
@@ -521,8 +521,8 @@ class FrameNLP:
         if big > 0.0:
             t = self.hessian_step / big
             _, kq = _jacobian(k, q + t * mu, a, fit.fd_steps)
-            _hessian_equilibrium(h, d["K"], kq, t, d["jl"], system.fibre_jacobian(k, q + t * mu),
-                                 qu, self._fv_fmax)
+            _hessian_equilibrium(h, d["K"], kq, t, d["jl"],
+                                 kinematics.fibre_jacobian(k, q + t * mu), qu, self._fv_fmax)
         # cost (per scaled variable)
         c = p[0] * lam_f
         if c != 0.0:

@@ -1,6 +1,6 @@
 """Envelope (variable-band, "skyline") LDL^T factorisation of the symmetric Newton matrix.
 
-The Newton matrix ``S = M + gamma D + gamma^2 K`` (:func:`system.newton_matrix`) is
+The Newton matrix ``S = M + gamma D + gamma^2 K`` (:func:`linearisation.newton_matrix`) is
 symmetric positive definite and sparse: a free tongue node couples to its <= 8 mesh
 neighbours, a fibre to the <= 10 DOF its points move with, and the bones' 6 DOF (last in
 ``Q``) to their attached nodes and fibres. In the natural DOF order (row-major nodes, bones

@@ -35,7 +35,7 @@ Euler, merely starts from a poorer guess). ``F, F'`` (delay-free unknowns) are
 extrapolated linearly.
 
 Newton matrix: with the delay, the analytic ``M + gamma D + gamma^2 K``
-(:func:`system.newton_matrix`); delay-free, a finite-difference Jacobian. It is kept
+(:func:`linearisation.newton_matrix`); delay-free, a finite-difference Jacobian. It is kept
 across steps, as a dense inverse for small meshes or, from
 ``integrator.newton_envelope_min_dof`` unknowns on, as its envelope LDL^T factor
 (:mod:`vocaltract.physics.envelope`, cost ~ linear in the DOF for a fixed mesh aspect), and
@@ -54,7 +54,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from vocaltract.physics import envelope, muscles, system
+from vocaltract.physics import envelope, kinematics, linearisation, motion, muscles
 
 #: Status codes of :func:`bdf_step`.
 OK, NOT_CONVERGED, NON_FINITE = 0, 1, 2
@@ -88,12 +88,12 @@ def residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known):
     else:
         f = u[n:n + m]
     q = h[:n] + gamma * v
-    gen, ma, length, rate, _ = system.dynamics(kern, q, v, f, v - h[n:2 * n], True, True)
+    gen, ma, length, rate, _ = motion.dynamics(kern, q, v, f, v - h[n:2 * n], True, True)
     res = np.empty(u.size)
     res[:n] = ma - gamma * gen
     if not use_delay:
         fd = u[n + m:]
-        drive = system.muscle_drive(kern, lam, length, rate)
+        drive = motion.muscle_drive(kern, lam, length, rate)
         res[n:n + m] = f - h[2 * n:2 * n + m] - gamma * fd
         res[n + m:] = (fd - h[2 * n + m:]
                        - gamma * muscles.force_filter_rhs(f, fd, drive, kern.tau))
@@ -147,13 +147,13 @@ def fd_jacobian(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, scale
 @njit(cache=True)
 def rebuild(kern, nw, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, typical):
     """Build the Newton matrix at ``u`` into ``nw`` (dropping its Broyden corrections):
-    analytic (:func:`system.newton_matrix`) when the unknown is ``V`` alone, finite
+    analytic (:func:`linearisation.newton_matrix`) when the unknown is ``V`` alone, finite
     differences for the delay-free variant (always dense: it is not symmetric). A
     non-finite or (envelope) indefinite matrix leaves NaN, which the step reports."""
     nw.count[0] = 0
     if use_delay:
         n = kern.ndof
-        s = system.newton_matrix(kern, h[:n] + gamma * u, u, f_known[:kern.n_fibres], gamma)
+        s = linearisation.newton_matrix(kern, h[:n] + gamma * u, u, f_known[:kern.n_fibres], gamma)
     else:
         s = fd_jacobian(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, typical)
     dense = nw.jinv.shape[0] > 0
@@ -238,7 +238,7 @@ def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, nw, tol
     f_known = np.zeros(2 * m)
     if use_delay:
         # eq. (1)-(2) from the delayed lengths: the filter step is linear and known
-        drive = system.muscle_drive(kern, lam, l_del, ld_del)
+        drive = motion.muscle_drive(kern, lam, l_del, ld_del)
         f_new, fd_new = filter_step(h[2 * n:2 * n + m], h[2 * n + m:], gamma, drive, kern.tau)
         f_known[:m] = f_new
         f_known[m:] = fd_new
@@ -322,7 +322,7 @@ def run(kern, y_n, y_nm1, order, dt, lambdas, hist_l, hist_ld, step0, delay_step
         if status != OK:
             return y_n, y_nm1, order, s, status
         if use_delay:
-            length, rate = system.fibre_kinematics(kern, y[:n], y[n:2 * n])
+            length, rate = kinematics.fibre_kinematics(kern, y[:n], y[n:2 * n])
             hist_l[step % (delay_steps + 1)] = length
             hist_ld[step % (delay_steps + 1)] = rate
         y_nm1 = y_n

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize
 
-from vocaltract.physics import fem, integrate, system
-from vocaltract.physics.bones import HYOID, JAW, points_state
+from vocaltract.physics import fem, integrate, kernel, kinematics, linearisation, motion
+from vocaltract.physics.bones import HYOID, JAW, points_state, TONGUE
 from vocaltract.errors import ConfigError, DivergenceError
 from vocaltract.physics.geometry import DEFAULT_MODEL_PATH, load_geometry
 from vocaltract.paths import read_yaml
@@ -112,7 +112,7 @@ class Model:
                                tongue["poisson_ratio"], geometry.width,
                                tongue["density_kg_per_m3"], params["gravity_m_per_s2"],
                                tongue["volumetric_integration"], tongue["mass_matrix"])
-        self.kernel = system.build_kernel(geometry, params, self.fe)
+        self.kernel = kernel.build_kernel(geometry, params, self.fe)
         integ = params["integrator"]
         self.dt = float(integ["dt_s"])
         delay = float(params["muscle"]["reflex_delay_s"]) if reflex_delay else 0.0
@@ -141,11 +141,11 @@ class Model:
         self.envelope = (self.delay_steps > 0
                          and self.tol.size >= int(integ["newton_envelope_min_dof"]))
         self._newton = integrate.newton_state(
-            self.tol.size, system.newton_pattern(k) if self.envelope else None,
+            self.tol.size, linearisation.newton_pattern(k) if self.envelope else None,
             int(integ["newton_max_broyden_updates"]))
         self._newton_valid = False
         self._counters = np.zeros(4, np.int64)
-        self._q_rest = system.rest_configuration(k, geometry)
+        self._q_rest = kernel.rest_configuration(k, geometry)
 
     @classmethod
     def from_config(cls, rows: int = 6, cols: int = 8, config: Path | str | None = None,
@@ -223,7 +223,7 @@ class Model:
         qd = np.zeros(k.ndof) if qd is None else np.asarray(qd, float)
         force = np.zeros(k.n_fibres) if force is None else np.asarray(force, float)
         y = np.concatenate([q, qd, force, np.zeros(k.n_fibres)])
-        length, rate = system.fibre_kinematics(k, q, qd)
+        length, rate = kinematics.fibre_kinematics(k, q, qd)
         slots = self.delay_steps + 1
         return State(t=t, y=y, y_prev=y.copy(), order=1, step=0,
                      hist_l=np.tile(length, (slots, 1)), hist_ld=np.tile(rate, (slots, 1)))
@@ -254,7 +254,7 @@ class Model:
                                             and np.all(np.isfinite(rates))
                                             and np.all(np.isfinite(vel))):
             raise ValueError("node velocities must match the nodes and every value be finite")
-        free = k.node_body == system.TONGUE
+        free = k.node_body == TONGUE
         q = np.zeros(k.ndof)
         qd = np.zeros(k.ndof)
         q[:k.ij], qd[:k.ij] = nodes[free].ravel(), vel[free].ravel()
@@ -266,8 +266,8 @@ class Model:
                              f"{1e3 * tolerance_m:.3f} mm)")
         force = None
         if lambdas is not None:
-            length, _ = system.fibre_kinematics(k, q, np.zeros(k.ndof))
-            force = system.muscle_drive(k, np.asarray(lambdas, float), length,
+            length, _ = kinematics.fibre_kinematics(k, q, np.zeros(k.ndof))
+            force = motion.muscle_drive(k, np.asarray(lambdas, float), length,
                                         np.zeros_like(length))
         return self.state_from(q, qd, force)
 
@@ -384,9 +384,9 @@ class Model:
         """
         k = self.kernel
         zero = np.zeros(k.ndof)
-        length, _ = system.fibre_kinematics(k, q, zero)
-        drive = system.muscle_drive(k, np.asarray(lambdas, float), length, np.zeros_like(length))
-        gen, _, _ = system.forces(k, q, zero, drive, True, True)
+        length, _ = kinematics.fibre_kinematics(k, q, zero)
+        drive = motion.muscle_drive(k, np.asarray(lambdas, float), length, np.zeros_like(length))
+        gen, _, _ = motion.forces(k, q, zero, drive, True, True)
         return gen
 
     def equilibrium(self, lambdas: np.ndarray, q0: np.ndarray | None = None,
@@ -413,14 +413,14 @@ class Model:
         if not sol.success and resid > 1e-6:
             raise DivergenceError(f"static equilibrium not found: {sol.message} "
                                   f"(max residual {resid:.3e} N)")
-        length, _ = system.fibre_kinematics(self.kernel, sol.x, np.zeros(self.ndof))
-        drive = system.muscle_drive(self.kernel, lambdas, length, np.zeros_like(length))
+        length, _ = kinematics.fibre_kinematics(self.kernel, sol.x, np.zeros(self.ndof))
+        drive = motion.muscle_drive(self.kernel, lambdas, length, np.zeros_like(length))
         return self.state_from(sol.x, force=drive)
 
     # ------------------------------------------------------------------ accessors
     def node_positions_q(self, q: np.ndarray) -> np.ndarray:
         """Tongue node positions (N, 2) m, row-major (index = row * cols + col)."""
-        x, _, _ = system.node_states(self.kernel, q, np.zeros_like(q))
+        x, _, _ = kinematics.node_states(self.kernel, q, np.zeros_like(q))
         return x
 
     def node_positions(self, state: State) -> np.ndarray:
@@ -429,14 +429,14 @@ class Model:
     def node_velocities(self, state: State) -> np.ndarray:
         """Tongue node velocities (N, 2) m/s."""
         n = self.ndof
-        _, v, _ = system.node_states(self.kernel, state.y[:n], state.y[n:2 * n])
+        _, v, _ = kinematics.node_states(self.kernel, state.y[:n], state.y[n:2 * n])
         return v
 
     def landmarks_q(self, q: np.ndarray) -> dict[str, np.ndarray]:
         """MN (jaw incisor tip), TT, TB, TD (upper-surface nodes) positions (2,) m."""
         k = self.kernel
         x = self.node_positions_q(q)
-        out = {"MN": system.jaw_point(k, q, np.asarray(self.geometry.jaw_mn, float) - k.c0)}
+        out = {"MN": kinematics.jaw_point(k, q, np.asarray(self.geometry.jaw_mn, float) - k.c0)}
         for name, node in self.geometry.landmark_nodes.items():
             out[name] = x[node].copy()
         return out
@@ -490,7 +490,7 @@ class Model:
     def fibre_paths(self, state: State) -> list[np.ndarray]:
         """Each fibre's chain of points (P_i, 2), m, in the current configuration."""
         n = self.ndof
-        points = system.fibre_points(self.kernel, state.y[:n], state.y[n:2 * n])[0]
+        points = kinematics.fibre_points(self.kernel, state.y[:n], state.y[n:2 * n])[0]
         ptr = self.kernel.fib_ptr
         return [points[ptr[i]:ptr[i + 1]] for i in range(len(ptr) - 1)]
 
@@ -498,7 +498,7 @@ class Model:
         """Palate contact force on each node (N, 2), N."""
         x = self.node_positions(state)
         fc = np.zeros_like(x)
-        system.contact_nodal(self.kernel, x, fc)
+        motion.contact_nodal(self.kernel, x, fc)
         return fc
 
     def delayed_kinematics(self, state: State) -> tuple[np.ndarray, np.ndarray]:
@@ -508,7 +508,7 @@ class Model:
         return state.hist_l[slot], state.hist_ld[slot]
 
     def observables(self, state: State, lambdas: np.ndarray) -> dict[str, np.ndarray]:
-        """Everything a state shows, in one compiled call (:func:`system.observables`):
+        """Everything a state shows, in one compiled call (:func:`motion.observables`):
         ``nodes``, ``node_velocities`` (N, 2) m, m/s; ``contact_forces`` (N, 2) N; ``MN``
         (2,) m; and per fibre ``lambda``, ``length``, ``rate``, ``activation`` (m, m/s)
         and ``force`` (N), the activation from the lengths and rates one reflex delay ago
@@ -517,7 +517,7 @@ class Model:
         force_state = state.y[2 * n:2 * n + k.n_fibres]
         l_del, ld_del = self.delayed_kinematics(state)
         lambdas = np.asarray(lambdas, float)
-        x, v, fc, mn, length, rate, act, tension = system.observables(
+        x, v, fc, mn, length, rate, act, tension = motion.observables(
             k, state.y[:n], state.y[n:2 * n], force_state, l_del, ld_del, lambdas,
             self.delay_steps > 0,
             np.asarray(self.geometry.jaw_mn, float) - k.c0)

@@ -24,7 +24,7 @@ eqs. (1)-(2) and the filter answer a length change ``dl`` with ``rho c H(s) dl``
 ``H(s) = (1 + mu s) exp(-d s) / (1 + tau s)^2``, whose ``-Im H(iw) / w`` is a negative
 damping of up to 34.1 ms x ``rho c`` (3.7-24 Hz, peak at 9.7 Hz), while the force-velocity
 damping is proportional to the force and vanishes there; eta >= 34.1 ms makes a fibre at
-threshold passive. It is applied by :func:`vocaltract.physics.system.dynamics` and is not part of
+threshold passive. It is applied by :func:`vocaltract.physics.motion.dynamics` and is not part of
 the reported fibre force.
 """
 

@@ -17,7 +17,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 from vocaltract.errors import VocalTractError
-from vocaltract.physics import system
+from vocaltract.physics import kinematics, motion
 from vocaltract.physics.model import BONE_DOFS
 from vocaltract_msgs.msg import ArticulatorState, MeshState, MuscleState
 
@@ -303,8 +303,8 @@ def _write_states(kern, y, n, l_del, ld_del, lam, use_delay, jaw_mn, bone_y, lan
     scalars are the bones' entries ``bone_y`` of ``y``, then MN and the ``landmarks``
     nodes (x, y); MeshState's arrays (MESH_ARRAYS) the nodes' positions, velocities and
     contact force magnitudes, MuscleState's (MUSCLE_ARRAYS) lambda and the fibres' lengths,
-    rates, activations and forces (:func:`vocaltract.physics.system.observables`)."""
-    x, v, fc, mn, length, rate, act, tension = system.observables(
+    rates, activations and forces (:func:`vocaltract.physics.motion.observables`)."""
+    x, v, fc, mn, length, rate, act, tension = motion.observables(
         kern, y[:n], y[n:2 * n], y[2 * n:2 * n + kern.n_fibres], l_del, ld_del, lam,
         use_delay, jaw_mn)
     _put_stamps(clock, clock_stamps, sec, nanosec)
@@ -390,7 +390,7 @@ class MarkerBuilder:
                    (model.geometry.larynx[0], bones['larynx_height']))
         level = np.clip(out['force'] / self._fmax, 0.0, 1.0)[self._segment_fibre]
         n = model.ndof
-        points = system.fibre_points(model.kernel, state.y[:n], state.y[n:2 * n])[0]
+        points = kinematics.fibre_points(model.kernel, state.y[:n], state.y[n:2 * n])[0]
 
         def xyz(xy):
             return np.column_stack((xy, np.zeros(len(xy))))

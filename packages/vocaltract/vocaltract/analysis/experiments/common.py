@@ -115,7 +115,7 @@ def q_of(model, state) -> np.ndarray:
 def jaw_frame(model, q: np.ndarray) -> tuple[np.ndarray, float]:
     """The jaw's rigid pose: position (2,) m of the jaw point at the rest condyle and the jaw
     angle (rad), both from the kinematics of two jaw-fixed points (Sec. I B)."""
-    from vocaltract.physics.system import jaw_point
+    from vocaltract.physics.kinematics import jaw_point
     k = model.kernel
     p0 = jaw_point(k, np.asarray(q, float), np.zeros(2))
     p1 = jaw_point(k, np.asarray(q, float), np.array([0.01, 0.0]))

@@ -36,7 +36,7 @@ from vocaltract.analysis.experiments.common import amplitudes, q_of, static_post
 from vocaltract.analysis.spectral import fundamental, wrap_phase
 from vocaltract.control.commands import COMMANDS
 from vocaltract.control.trajectory import load_trajectory
-from vocaltract.physics import muscles, system
+from vocaltract.physics import kinematics, muscles
 
 STAGES = ("activation", "drive", "filtered", "tension", "jaw_angle")
 """The signals along the path, in order (see the module docstring)."""
@@ -53,8 +53,8 @@ def moment_arms(model, q: np.ndarray, dof: int, step: float = 1e-5) -> np.ndarra
     qp[dof] += step
     qm[dof] -= step
     zero = np.zeros(k.ndof)
-    lp, _ = system.fibre_kinematics(k, qp, zero)
-    lm, _ = system.fibre_kinematics(k, qm, zero)
+    lp, _ = kinematics.fibre_kinematics(k, qp, zero)
+    lm, _ = kinematics.fibre_kinematics(k, qm, zero)
     return (lp - lm) / (2 * step)
 
 
