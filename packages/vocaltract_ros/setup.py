@@ -39,6 +39,7 @@ setup(
             f'fitter = {PACKAGE}.fitter:main',
             f'fit_to_lambda = {PACKAGE}.fit_bridge:main',
             f'acoustics = {PACKAGE}.acoustics:main',
+            f'compile_kernels = {PACKAGE}.compile_kernels:main',
         ],
     },
 )

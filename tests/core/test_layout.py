@@ -17,7 +17,7 @@ PACKAGE = Path(vocaltract.__file__).resolve().parent
 RANK = {"physics": 0, "control": 1, "acoustics": 1, "inversion": 2, "analysis": 3, "io": 3}
 #: Top-level modules every part may use; they import no part (but ``cli``, the command,
 #: and ``model``, the import path of earlier versions).
-INFRASTRUCTURE = {"errors", "paths", "cluster", "figures"}
+INFRASTRUCTURE = {"errors", "paths", "cluster", "figures", "numba_cache"}
 
 
 def _modules():

@@ -5,7 +5,10 @@ The core is installed with a non-editable ``pip install`` into one temporary pre
 the repository's own editable core and symlinked ROS package are taken out of the paths. From
 an unrelated working directory the installed simulator then starts and publishes, reading its
 model data from the installed core (its log names the command basis it loaded), and the
-installed launch file's ``config_dir`` default is the installed share directory. launch and
+installed launch file's ``config_dir`` default is the installed share directory. The installed
+core caches its compiled kernels in the user's cache (``$XDG_CACHE_HOME/vocaltract/numba``,
+here a temporary folder), outside the install, says so when it compiles, and compiles a
+kernel once. launch and
 launch_ros are not on PyPI, so the launch file is evaluated with stand-ins that record the
 arguments of its actions.
 """
@@ -90,8 +93,9 @@ def installed(tmp_path_factory):
         [str(core), str(site), _without(env.get('PYTHONPATH', ''), unwanted)])
     env['AMENT_PREFIX_PATH'] = os.pathsep.join(
         [str(install / 'vocaltract_ros'), _without(env['AMENT_PREFIX_PATH'], unwanted)])
-    for var in ('VOCALTRACT_DATA_DIR', 'VOCALTRACT_CONFIG_DIR'):
+    for var in ('VOCALTRACT_DATA_DIR', 'VOCALTRACT_CONFIG_DIR', 'NUMBA_CACHE_DIR'):
         env.pop(var, None)
+    env['XDG_CACHE_HOME'] = str(base / 'user_cache')
     return env, install, core
 
 
@@ -120,6 +124,31 @@ def test_the_install_carries_config_and_data_as_files(installed):
     data_dir, config_dir = where.stdout.split()
     assert Path(data_dir) == core / 'vocaltract' / '_data'
     assert Path(config_dir) == share / 'config'
+
+
+#: Compiles one small kernel of the installed core (a cold cache the first time).
+SMALL_KERNEL = """
+import numpy as np
+from vocaltract.physics import muscles
+muscles.activation(np.ones(2), np.zeros(2), np.zeros(2), 0.01)
+"""
+
+
+def test_the_install_caches_its_kernels_in_the_users_cache(installed, tmp_path):
+    env, _, core = installed
+    out = subprocess.run([sys.executable, '-c', 'import numba, vocaltract.numba_cache as c; '
+                          'print(c.cache_dir()); print(numba.config.CACHE_DIR)'], env=env,
+                         cwd=tmp_path, capture_output=True, text=True, check=True)
+    chosen, configured = (Path(p) for p in out.stdout.split())
+    assert chosen == configured == Path(env['XDG_CACHE_HOME']) / 'vocaltract' / 'numba'
+    assert not chosen.is_relative_to(core)
+    # the first process compiles and says so; the second loads what the first cached
+    runs = [subprocess.run([sys.executable, '-c', SMALL_KERNEL], env=env, cwd=tmp_path,
+                           capture_output=True, text=True, check=True) for _ in range(2)]
+    notice = 'vocaltract: compiling the model kernels once'
+    assert notice in runs[0].stderr and str(chosen) in runs[0].stderr, runs[0].stderr
+    assert notice not in runs[1].stderr, runs[1].stderr
+    assert any(chosen.rglob('*.nbi')) and not any(core.rglob('*.nbi'))
 
 
 def test_installed_simulator_publishes_from_any_folder(installed, make_node, processes,

@@ -133,7 +133,7 @@ def _meshes(text: str) -> tuple[tuple[int, int], ...]:
 SUBCOMMAND_MODULES: tuple[str, ...] = (
     "inversion.fit_corpus", "inversion.audit", "inversion.derive", "inversion.heldout",
     "inversion.fit_cli", "analysis.experiments",
-    "analysis.stability", "io.maeda_convert", "io.docs")
+    "analysis.stability", "analysis.compile_kernels", "io.maeda_convert", "io.docs")
 #: Modules that add subcommands of ``vocaltract acoustics`` the same way.
 ACOUSTICS_MODULES: tuple[str, ...] = ("acoustics.area_csv", "acoustics.vowels",
                                       "io.bag_synth")

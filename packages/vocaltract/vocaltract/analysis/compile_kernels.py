@@ -1,0 +1,82 @@
+"""Compile the kernels the nodes run into numba's on-disk cache (``vocaltract compile``).
+
+A cold cache costs about :data:`vocaltract.numba_cache.COMPILE_S` s of compilation on first
+use; done here once, in one process, the simulator, the fitter and the acoustics (and the
+child processes a bringup starts) all find their machine code on disk and start in seconds,
+and no two processes compile the same kernel at once. Each part is called the way its node
+calls it, with the same argument types (numba compiles one machine code per type
+signature): the fixed-step integrator from the rest state (the simulator's warm-up), the
+observables of a state, the static inversion of one Maeda frame (the fitter), the area
+function, formants and synthesis of the rest tract (the acoustics' warm-up). ``./run`` runs
+it in its bootstrap; :mod:`vocaltract.numba_cache` says where the cache is.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from vocaltract.acoustics.synth import Synthesiser
+from vocaltract.acoustics.tract import Tract
+from vocaltract.acoustics.tube import formants
+from vocaltract.control.trajectory import voice_defaults
+from vocaltract.inversion.fit import Fitter, Observation
+from vocaltract.numba_cache import describe_location
+from vocaltract.physics import maeda
+from vocaltract.physics.model import Model
+
+#: Integrator steps of the warm-up run (the simulator's WARMUP_STEPS).
+STEPS = 2
+#: Samples synthesised (the acoustics node's WARMUP_SAMPLES).
+SAMPLES = 64
+
+
+def compile_kernels(model: Model, log=sys.stderr) -> dict:
+    """Run every compiled kernel of ``model``, of a fitter on it and of the acoustics once
+    (the type signatures do not depend on the mesh size). Returns the seconds each part
+    took (loads from disk on a warm cache)."""
+    seconds = {}
+    start = time.perf_counter()
+    lam = model.rest_lengths()
+    state, _ = model.advance(model.rest_state(), np.tile(lam, (STEPS, 1)))
+    model.observables(state, lam)
+    seconds["model_s"] = time.perf_counter() - start
+    print(f"[compile] model: {seconds['model_s']:.1f} s", file=log)
+
+    start = time.perf_counter()
+    frame = maeda.frame_from_parameters()
+    fitter = Fitter(model)
+    first = fitter.fit(Observation(contour=frame.contour, incisor=frame.mn,
+                                   larynx_height=float(frame.larynx[1])))
+    fitter.fit(Observation(contour=frame.contour, incisor=frame.mn), warm=first)
+    seconds["fitter_s"] = time.perf_counter() - start
+    print(f"[compile] fitter: {seconds['fitter_s']:.1f} s", file=log)
+
+    start = time.perf_counter()
+    geometry = model.geometry
+    area = Tract.from_config(geometry).area_function(geometry.nodes, geometry.jaw_mn,
+                                                     float(geometry.larynx[1]))
+    formants(area.lengths_m, area.areas_m2)
+    Synthesiser().render(area.lengths_m, area.areas_m2, SAMPLES, *voice_defaults()[:2])
+    seconds["acoustics_s"] = time.perf_counter() - start
+    print(f"[compile] acoustics: {seconds['acoustics_s']:.1f} s", file=log)
+    return seconds
+
+
+def cmd_compile(args) -> int:
+    start = time.perf_counter()
+    compile_kernels(Model.from_config(args.rows, args.cols))
+    print(f"[compile] all: {time.perf_counter() - start:.1f} s; cached in "
+          f"{describe_location()}", file=sys.stderr)
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add ``vocaltract compile`` to the command's subparsers."""
+    p = subparsers.add_parser("compile", help="compile the model's kernels into numba's "
+                                              "on-disk cache (once per install or change)")
+    p.add_argument("--rows", type=int, default=6)
+    p.add_argument("--cols", type=int, default=8)
+    p.set_defaults(func=cmd_compile)
