@@ -2,8 +2,8 @@
 
 Every compiled function of the package is ``@njit(cache=True)``: numba keeps its machine code
 on disk, keyed by the function's source (a content hash) and the path of its source file, so
-each place the package lives in compiles once (about :data:`COMPILE_S` s for what the
-simulator, the fitter and the acoustics run; ``vocaltract compile`` does it all at once).
+each place the package lives in compiles once (:data:`COMPILE_TIME` for what the simulator,
+the fitter and the acoustics run; ``vocaltract compile`` does it all at once).
 
 - In a source tree (``vocaltract/_data`` a link to the repository's ``data/``: a clone, an
   editable install) the cache is numba's default, the ``__pycache__`` folders beside the
@@ -27,9 +27,10 @@ from pathlib import Path
 
 #: The package's own folder.
 PACKAGE_DIR = Path(__file__).resolve().parent
-#: What compiling every kernel of ``vocaltract compile`` takes on a cold cache [s]: 95 s on
-#: one core of the development machine, under load from other jobs (the bootstrap's figure).
-COMPILE_S = 100
+#: What compiling every kernel of ``vocaltract compile`` takes on a cold cache: 189 s of wall
+#: time (111 s of CPU) on the 2-core development machine under a load of 4-7 (the bootstrap's
+#: figure; the integrator's kernels alone 121 s).
+COMPILE_TIME = "2-3 minutes"
 
 
 def is_source_tree(package_dir: Path = PACKAGE_DIR) -> bool:
@@ -89,7 +90,7 @@ def init() -> None:
             if self.told or not dispatcher.py_func.__module__.startswith("vocaltract"):
                 return
             self.told = True
-            print(f"vocaltract: compiling the model kernels once (about {COMPILE_S} s); "
+            print(f"vocaltract: compiling the model kernels once (about {COMPILE_TIME}); "
                   f"cached in {describe_location()}", file=sys.stderr, flush=True)
 
         def on_end(self, ev):

@@ -1,9 +1,9 @@
 """Compile the kernels the nodes run into numba's on-disk cache (``vocaltract compile``).
 
-A cold cache costs about :data:`vocaltract.numba_cache.COMPILE_S` s of compilation on first
-use; done here once, in one process, the simulator, the fitter and the acoustics (and the
-child processes a bringup starts) all find their machine code on disk and start in seconds,
-and no two processes compile the same kernel at once. Each part is called the way its node
+A cold cache costs :data:`vocaltract.numba_cache.COMPILE_TIME` of compilation on first use;
+done here once, in one process, the simulator, the fitter and the acoustics (and the child
+processes a bringup starts) all find their machine code on disk and start in seconds, and
+no two processes compile the same kernel at once. Each part is called the way its node
 calls it, with the same argument types (numba compiles one machine code per type
 signature): the fixed-step integrator from the rest state (the simulator's warm-up), the
 observables of a state, the static inversion of one Maeda frame (the fitter), the area

@@ -325,8 +325,8 @@ class Simulator(Node):
 
     def _warm_up(self):
         """Run every compiled kernel once, so the first chunk does not stall the loop."""
-        self.get_logger().info('compiling the model kernels (numba; 30-60 s on a cold '
-                               'cache)...')
+        self.get_logger().info('loading the model kernels (numba\'s cache, which ./run '
+                               'fills; minutes of compilation on a cold cache)...')
         start = time.monotonic()
         lam = self._inputs.initial_lambda
         state, _ = self._model.advance(self._start_state, np.tile(lam, (WARMUP_STEPS, 1)))
