@@ -7,8 +7,10 @@ no two processes compile the same kernel at once. Each part is called the way it
 calls it, with the same argument types (numba compiles one machine code per type
 signature): the fixed-step integrator from the rest state (the simulator's warm-up), the
 observables of a state, the static inversion of one Maeda frame (the fitter), the area
-function, formants and synthesis of the rest tract (the acoustics' warm-up). ``./run`` runs
-it in its bootstrap; :mod:`vocaltract.numba_cache` says where the cache is.
+function, formants and synthesis of the rest tract (the acoustics' warm-up); then, for
+``bench sim`` and the tests, the reference solver's right-hand side and Jacobian
+(:mod:`vocaltract.physics.first_order`) and the mechanical energy. ``./run`` runs it in its
+bootstrap; :mod:`vocaltract.numba_cache` says where the cache is.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from vocaltract.acoustics.tube import formants
 from vocaltract.control.trajectory import voice_defaults
 from vocaltract.inversion.fit import Fitter, Observation
 from vocaltract.numba_cache import describe_location
-from vocaltract.physics import maeda
+from vocaltract.physics import first_order, maeda, motion
 from vocaltract.physics.model import Model
 
 #: Integrator steps of the warm-up run (the simulator's WARMUP_STEPS).
@@ -62,6 +64,13 @@ def compile_kernels(model: Model, log=sys.stderr) -> dict:
     Synthesiser().render(area.lengths_m, area.areas_m2, SAMPLES, *voice_defaults()[:2])
     seconds["acoustics_s"] = time.perf_counter() - start
     print(f"[compile] acoustics: {seconds['acoustics_s']:.1f} s", file=log)
+
+    start = time.perf_counter()
+    y, zeros = state.y, np.zeros(model.kernel.n_fibres)
+    first_order.rhs_jacobian(model.kernel, y, lam, zeros, zeros, True, np.ones(y.size))
+    motion.energy(model.kernel, y[:model.ndof], y[model.ndof:2 * model.ndof])
+    seconds["analyses_s"] = time.perf_counter() - start
+    print(f"[compile] reference solver and energy: {seconds['analyses_s']:.1f} s", file=log)
     return seconds
 
 
