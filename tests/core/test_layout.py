@@ -100,9 +100,11 @@ def test_imports_run_one_way(rel, path):
     imported = _imports(rel, path)
     if len(rel.parts) == 1:
         if rel.stem == "__init__":
-            # the package's root imports none of its modules: ``import vocaltract`` is
-            # cheap and cannot form a cycle with any part
-            assert not imported, imported
+            # the package's root imports none of its modules but numba_cache (standard
+            # library only; it must point numba's cache before any kernel is defined):
+            # ``import vocaltract`` is cheap and cannot form a cycle with any part
+            assert imported <= {"vocaltract", "vocaltract.numba_cache"}, imported
+            assert not _imports(Path("numba_cache.py"), PACKAGE / "numba_cache.py")
         elif rel.stem == "model":
             # the old import path re-exports the physics part's model, nothing higher
             assert imported and {_part(n) for n in imported} == {"physics"}, imported
