@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import sys
 import time
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -35,42 +36,40 @@ STEPS = 2
 SAMPLES = 64
 
 
+@contextmanager
+def _part(name: str, seconds: dict, log):
+    """Time the block as part ``name`` of ``seconds`` and say how long it took."""
+    start = time.perf_counter()
+    yield
+    seconds[name] = time.perf_counter() - start
+    print(f"[compile] {name}: {seconds[name]:.1f} s", file=log)
+
+
 def compile_kernels(model: Model, log=sys.stderr) -> dict:
     """Run every compiled kernel of ``model``, of a fitter on it and of the acoustics once
     (the type signatures do not depend on the mesh size). Returns the seconds each part
     took (loads from disk on a warm cache)."""
     seconds = {}
-    start = time.perf_counter()
     lam = model.rest_lengths()
-    state, _ = model.advance(model.rest_state(), np.tile(lam, (STEPS, 1)))
-    model.observables(state, lam)
-    seconds["model_s"] = time.perf_counter() - start
-    print(f"[compile] model: {seconds['model_s']:.1f} s", file=log)
-
-    start = time.perf_counter()
-    frame = maeda.frame_from_parameters()
-    fitter = Fitter(model)
-    first = fitter.fit(Observation(contour=frame.contour, incisor=frame.mn,
-                                   larynx_height=float(frame.larynx[1])))
-    fitter.fit(Observation(contour=frame.contour, incisor=frame.mn), warm=first)
-    seconds["fitter_s"] = time.perf_counter() - start
-    print(f"[compile] fitter: {seconds['fitter_s']:.1f} s", file=log)
-
-    start = time.perf_counter()
-    geometry = model.geometry
-    area = Tract.from_config(geometry).area_function(geometry.nodes, geometry.jaw_mn,
-                                                     float(geometry.larynx[1]))
-    formants(area.lengths_m, area.areas_m2)
-    Synthesiser().render(area.lengths_m, area.areas_m2, SAMPLES, *voice_defaults()[:2])
-    seconds["acoustics_s"] = time.perf_counter() - start
-    print(f"[compile] acoustics: {seconds['acoustics_s']:.1f} s", file=log)
-
-    start = time.perf_counter()
-    y, zeros = state.y, np.zeros(model.kernel.n_fibres)
-    first_order.rhs_jacobian(model.kernel, y, lam, zeros, zeros, True, np.ones(y.size))
-    motion.energy(model.kernel, y[:model.ndof], y[model.ndof:2 * model.ndof])
-    seconds["analyses_s"] = time.perf_counter() - start
-    print(f"[compile] reference solver and energy: {seconds['analyses_s']:.1f} s", file=log)
+    with _part("model", seconds, log):
+        state, _ = model.advance(model.rest_state(), np.tile(lam, (STEPS, 1)))
+        model.observables(state, lam)
+    with _part("fitter", seconds, log):
+        frame = maeda.frame_from_parameters()
+        fitter = Fitter(model)
+        first = fitter.fit(Observation(contour=frame.contour, incisor=frame.mn,
+                                       larynx_height=float(frame.larynx[1])))
+        fitter.fit(Observation(contour=frame.contour, incisor=frame.mn), warm=first)
+    with _part("acoustics", seconds, log):
+        geometry = model.geometry
+        area = Tract.from_config(geometry).area_function(geometry.nodes, geometry.jaw_mn,
+                                                         float(geometry.larynx[1]))
+        formants(area.lengths_m, area.areas_m2)
+        Synthesiser().render(area.lengths_m, area.areas_m2, SAMPLES, *voice_defaults()[:2])
+    with _part("reference solver and energy", seconds, log):
+        y, zeros = state.y, np.zeros(model.kernel.n_fibres)
+        first_order.rhs_jacobian(model.kernel, y, lam, zeros, zeros, True, np.ones(y.size))
+        motion.energy(model.kernel, y[:model.ndof], y[model.ndof:2 * model.ndof])
     return seconds
 
 
