@@ -98,7 +98,7 @@ def cmd_bench(args) -> int:
             start=BENCH_START if args.start is None else args.start, cost=args.cost,
             sentence=BENCH_SENTENCE if args.sentence is None else args.sentence,
             solvers=args.solvers.split(",") if args.solvers else None,
-            baseline=not args.no_baseline, sentence_frames=args.sentence_frames)
+            sentence_frames=args.sentence_frames)
         _print_json(result) if args.json else print_fit_bench(result)
         return 0
     if args.what == "acoustics":
@@ -133,7 +133,8 @@ def _meshes(text: str) -> tuple[tuple[int, int], ...]:
 SUBCOMMAND_MODULES: tuple[str, ...] = (
     "inversion.fit_corpus", "inversion.audit", "inversion.derive", "inversion.heldout",
     "inversion.fit_cli", "analysis.experiments",
-    "analysis.stability", "analysis.compile_kernels", "io.maeda_convert", "io.docs")
+    "analysis.stability", "analysis.compile_kernels", "io.maeda_convert", "io.docs",
+    "io.recordings.importer")
 #: Modules that add subcommands of ``vocaltract acoustics`` the same way.
 ACOUSTICS_MODULES: tuple[str, ...] = ("acoustics.area_csv", "acoustics.vowels",
                                       "io.bag_synth")
@@ -178,8 +179,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solvers", default=None,
                    help="fit: comma-separated solver variants of config/fit.yaml "
                         "(default: benchmark.solvers)")
-    p.add_argument("--no-baseline", action="store_true",
-                   help="fit: leave out the benchmark baseline (the previous fitter)")
     p.add_argument("--calls", type=int, default=1000,
                    help="acoustics: timed calls per vowel and part")
     p.add_argument("--profile", action="store_true",

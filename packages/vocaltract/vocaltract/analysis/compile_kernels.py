@@ -21,14 +21,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from vocaltract.acoustics.synth import Synthesiser
-from vocaltract.acoustics.tract import Tract
-from vocaltract.acoustics.tube import formants
-from vocaltract.control.trajectory import voice_defaults
-from vocaltract.inversion.fit import Fitter, Observation
 from vocaltract.numba_cache import describe_location
-from vocaltract.physics import first_order, maeda, motion
-from vocaltract.physics.model import Model
 
 #: Integrator steps of the warm-up run (the simulator's WARMUP_STEPS).
 STEPS = 2
@@ -45,10 +38,16 @@ def _part(name: str, seconds: dict, log):
     print(f"[compile] {name}: {seconds[name]:.1f} s", file=log)
 
 
-def compile_kernels(model: Model, log=sys.stderr) -> dict:
-    """Run every compiled kernel of ``model``, of a fitter on it and of the acoustics once
-    (the type signatures do not depend on the mesh size). Returns the seconds each part
-    took (loads from disk on a warm cache)."""
+def compile_kernels(model, log=sys.stderr) -> dict:
+    """Run every compiled kernel of ``model`` (:class:`vocaltract.physics.model.Model`), of a
+    fitter on it and of the acoustics once (the type signatures do not depend on the mesh
+    size). Returns the seconds each part took (loads from disk on a warm cache)."""
+    from vocaltract.acoustics.synth import Synthesiser
+    from vocaltract.acoustics.tract import Tract
+    from vocaltract.acoustics.tube import formants
+    from vocaltract.control.trajectory import voice_defaults
+    from vocaltract.inversion.fit import Fitter, Observation
+    from vocaltract.physics import first_order, maeda, motion
     seconds = {}
     lam = model.rest_lengths()
     with _part("model", seconds, log):
@@ -74,6 +73,7 @@ def compile_kernels(model: Model, log=sys.stderr) -> dict:
 
 
 def cmd_compile(args) -> int:
+    from vocaltract.physics.model import Model
     start = time.perf_counter()
     compile_kernels(Model.from_config(args.rows, args.cols))
     print(f"[compile] all: {time.perf_counter() - start:.1f} s; cached in "

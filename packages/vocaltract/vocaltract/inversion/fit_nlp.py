@@ -1,6 +1,6 @@
-"""The full-space nonlinear program of one frame's static inversion (paper Sec. II A), its
-exact first and second derivatives, and its solution by a standard NLP solver (IPOPT through
-casadi).
+"""The full-space nonlinear program of one frame's static inversion (paper Sec. II A) and its
+exact first and second derivatives (:class:`FrameNLP`), for a standard NLP solver (IPOPT
+through casadi: :mod:`vocaltract.inversion.nlp_solver`).
 
 Variables (scaled so that every entry is of order one), ``x = [Q / u_Q, a / f_max, s / mm]``:
 
@@ -8,17 +8,19 @@ Variables (scaled so that every entry is of order one), ``x = [Q / u_Q, a / f_ma
   observed bony DOF have equal lower and upper bounds, unobserved ones the plausible ranges;
 - ``a`` (36,): the static active fibre forces (N), bounded to ``[0, f_max]``;
 - ``s`` (8,): the positions (m, arc length along the contour polyline) of the upper-surface
-  nodes on the observed contour curve ``C(s)`` (:class:`ContourCurve`: the contour polyline
-  with its corners rounded, so that it is smooth and within a small fraction of a
-  millimetre of the polyline that the success criterion measures), bounded to the windows
-  of ``config/fit.yaml``.
+  nodes on the observed contour curve ``C(s)``
+  (:class:`vocaltract.inversion.contour_curve.ContourCurve`: the contour polyline with its
+  corners rounded, so that it is smooth and within a small fraction of a millimetre of the
+  polyline that the success criterion measures), bounded to the windows of
+  ``config/fit.yaml``.
 
 Constraints ``g``:
 
 - ``F(Q, a) * row_scale = 0`` (ndof rows, N; rotation rows N m divided by a 20 mm arm): the
   static equilibrium of eq. (A7) at rest, ``F = G(Q) + J^T f_c(Q) - J_l(Q)^T (fv(0) a +
   K_p [l(Q) - l_rest]^+)``, evaluated by the simulator's own compiled forces
-  (:func:`vocaltract.inversion.fit._equilibrium`: the model's equations are written once);
+  (:func:`vocaltract.inversion.equilibrium.equilibrium`: the model's equations are written
+  once);
 - ``(X_k(Q) - C(s_k)) / mm`` (2 per upper node): each upper node on the contour curve. In the
   *exact* mode these rows are equalities; in the *nearest* mode they are free and their
   squares are the cost (below);
@@ -34,9 +36,9 @@ parameter ``p = (1, 0)`` (exact mode: eq. (3) or the force cost, see
 or ``(w, 1)`` (nearest mode: the upper nodes' squared distance to the contour, with the
 muscle cost at a small weight ``w`` so that the forces are unique).
 
-First derivatives: ``dF/dQ`` of :func:`vocaltract.inversion.fit._equilibrium_and_jacobian`
-(analytic on
-the tongue nodes' columns, forward differences on the bones' and in the palate contact);
+First derivatives: ``dF/dQ`` of
+:func:`vocaltract.inversion.equilibrium.equilibrium_and_jacobian` (analytic on the tongue
+nodes' columns, forward differences on the bones' and in the palate contact);
 ``dF/da = -J_l^T fv(0)`` (analytic, linear in ``a``); the contour rows ``[I, -C'(s)]``.
 
 Second derivatives (the Hessian of the Lagrangian ``L = f + lambda^T g``): the cost's and the
@@ -63,23 +65,18 @@ and of the contour rows; the Hessian on the same pattern.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
-import time
-
 import numpy as np
 from numba import njit
+
+from vocaltract.inversion.contour_curve import ContourCurve
+from vocaltract.inversion.equilibrium import equilibrium, equilibrium_and_jacobian
 from vocaltract.physics import bones, kinematics
-from vocaltract.physics.model import BONE_DOFS
 from vocaltract.physics.muscles import passive_force, passive_stiffness
 
 #: Scales of the variables and equilibrium rows: mm, 10 mrad, the arm (m) of a torque row.
 MM = 1e-3
 ANGLE_UNIT = 1e-2
 TORQUE_ARM_M = 0.02
-#: Exact and nearest modes: the cost parameter ``p`` is ``(1, 0)`` or ``(w, 1)``.
-EXACT, NEAREST = "exact", "nearest"
 
 
 def _point_dofs(kern, bodies, nodes, offsets) -> list[np.ndarray]:
@@ -115,72 +112,6 @@ def structure(kern) -> tuple[np.ndarray, np.ndarray]:
     return k | k.T, jl
 
 
-class ContourCurve:
-    """The observed contour polyline (P, 2) m with every interior corner replaced by a
-    quadratic Bezier arc tangent to both segments, as a C1 curve ``C(s)`` of the polyline's
-    arc length ``s`` (m).
-
-    At vertex ``i`` the arc runs from the point at distance ``r_i`` before the vertex to the
-    point at ``r_i`` after it, with the vertex as control point; ``r_i`` is ``radius`` or
-    0.4 of the shorter adjacent segment, whichever is smaller. Along the arc the parameter
-    maps linearly to the Bezier parameter, so ``|C'(s)| = 1`` at both ends of the arc (a
-    C1 junction) and ``cos(theta/2)`` at its middle for a corner turning by ``theta``.
-    Elsewhere ``C`` is the polyline itself. The arc passes ``0.5 r sin(theta / 2)`` from the
-    vertex and at most ``0.25 r sin(theta)`` from the polyline.
-    """
-
-    def __init__(self, points: np.ndarray, radius: float):
-        p = np.asarray(points, float)
-        d = np.diff(p, axis=0)
-        seg = np.linalg.norm(d, axis=1)
-        self.points, self.unit = p, d / seg[:, None]
-        self.sigma = np.concatenate([[0.0], np.cumsum(seg)])
-        self.length = float(self.sigma[-1])
-        self.r = np.minimum(radius, 0.4 * np.minimum(seg[:-1], seg[1:]))   # (P - 2,)
-        # breakpoints: [..., sigma_i - r_i, sigma_i + r_i, ...] of the interior vertices
-        self.lo = self.sigma[1:-1] - self.r
-        self.hi = self.sigma[1:-1] + self.r
-
-    def evaluate(self, s, order: int = 0) -> np.ndarray:
-        """``C(s)`` (order 0), ``C'(s)`` (1) or ``C''(s)`` (2) for ``s`` (n,): (n, 2)."""
-        return _curve(self.points, self.unit, self.sigma, self.r, self.lo, self.hi,
-                      np.asarray(s, float), order)
-
-
-@njit(cache=True)
-def _curve(points, unit, sigma, r, lo, hi, s, order):
-    """:meth:`ContourCurve.evaluate` on the curve's arrays (n, 2)."""
-    n = s.size
-    out = np.zeros((n, 2))
-    length = sigma[-1]
-    nseg = unit.shape[0]
-    for i in range(n):
-        si = min(max(s[i], 0.0), length)
-        j = np.searchsorted(lo, si, side="right") - 1          # last corner starting <= s
-        if j >= 0 and si < hi[j]:
-            rr = r[j]
-            t = (si - lo[j]) / (2.0 * rr)
-            dt = 1.0 / (2.0 * rr)
-            for c in range(2):
-                v = points[j + 1, c]
-                a = v - rr * unit[j, c]
-                b = v + rr * unit[j + 1, c]
-                if order == 0:
-                    out[i, c] = (1 - t) ** 2 * a + 2 * t * (1 - t) * v + t ** 2 * b
-                elif order == 1:
-                    out[i, c] = 2.0 * ((1 - t) * (v - a) + t * (b - v)) * dt
-                else:
-                    out[i, c] = 2.0 * (a - 2.0 * v + b) * dt * dt
-        else:
-            k = min(max(np.searchsorted(sigma, si, side="right") - 1, 0), nseg - 1)
-            for c in range(2):
-                if order == 0:
-                    out[i, c] = points[k, c] + (si - sigma[k]) * unit[k, c]
-                elif order == 1:
-                    out[i, c] = unit[k, c]
-    return out
-
-
 @njit(cache=True)
 def _segment_terms(pos, pjac, seg_a, seg_b, loc_pt, loc_c, loc_w):
     """``p_b - p_a`` (n_seg, 2) in mm and ``J_b - J_a`` per scaled local DOF (n_seg, 2, 6)
@@ -197,10 +128,11 @@ def _segment_terms(pos, pjac, seg_a, seg_b, loc_pt, loc_c, loc_w):
 
 
 @njit(cache=True)
-def _jacobian_values(K, jl, eq_scale, fa_scale, dc, sp_rows, sp_cols, jac0, loc, dv,
+def _jacobian_values(K, jl, eq_scale, fa_scale, sp_val, sp_rows, sp_cols, jac0, loc, dv,
                      loc_dof, seg_row0, flat):
     """The nonzeros (``flat`` order) of ``dg/dx`` from ``dF/dQ`` (nq, nq), ``J_l``
-    (na, nq), the curve's tangents ``dc`` (ns, 2) and the segments' terms."""
+    (na, nq), the observation rows' variable entries ``sp_val`` at (``sp_rows``,
+    ``sp_cols``) and the segments' terms."""
     jac = jac0.copy()
     nq, na = K.shape[0], jl.shape[0]
     for i in range(nq):
@@ -208,9 +140,8 @@ def _jacobian_values(K, jl, eq_scale, fa_scale, dc, sp_rows, sp_cols, jac0, loc,
             jac[i, j] = K[i, j] * eq_scale[i, j]
         for m in range(na):
             jac[i, nq + m] = jl[m, i] * fa_scale[i, m]
-    dcf = dc.ravel()
     for t in range(sp_rows.size):
-        jac[sp_rows[t], sp_cols[t]] = -dcf[t]
+        jac[sp_rows[t], sp_cols[t]] = sp_val[t]
     for j in range(dv.shape[0]):
         for u in range(6):
             jac[seg_row0 + j, loc_dof[j, u]] += 2.0 * (dv[j, 0] * loc[j, 0, u]
@@ -284,21 +215,28 @@ class Sparse:
 
 class FrameNLP:
     """The program of the module docstring for one fitter; :meth:`set_frame` loads a
-    frame's contour and cost.
+    frame's contour and cost (:meth:`set_points` observed points, in the points layout).
 
     Parameters
     ----------
     fitter : vocaltract.inversion.fit.Fitter
         Supplies the model, the fibres' ``fv(0)`` and force-cost weights, the difference
         steps, the plausible bone ranges and the optimiser units of the costs.
+    points : int
+        0: the contour program. ``m`` > 0: the points program (module docstring, "Observed
+        points") for ``m`` observed tongue-surface points: the variables ``s`` are then
+        their material coordinates ``u`` (m,) and there are no order rows.
     """
 
-    def __init__(self, fitter):
+    def __init__(self, fitter, points: int = 0):
         self.fitter = fitter
         k = self.k = fitter.model.kernel
-        self.nq, self.na, self.ns = k.ndof, k.n_fibres, fitter.upper.size
+        self.n_points = int(points)
+        self.nq, self.na = k.ndof, k.n_fibres
+        self.ns = self.n_points or fitter.upper.size
         self.nx = self.nq + self.na + self.ns
-        self.n_eq, self.n_sp, self.n_ord = self.nq, 2 * self.ns, self.ns - 1
+        self.n_eq, self.n_sp = self.nq, 2 * self.ns
+        self.n_ord = 0 if self.n_points else self.ns - 1
         # fibre segments with a free tongue node at an end: point indices (a, b)
         free = (k.pt_body == 0) & (k.node_body[np.maximum(k.pt_node, 0)] == 0) & \
             (k.pt_node >= 0)
@@ -316,7 +254,8 @@ class FrameNLP:
         angle = np.isin(np.arange(k.ndof), fitter.angle_dofs)
         self.q_unit = np.where(angle, ANGLE_UNIT, MM)
         self.row_scale = np.where(angle, 1.0 / TORQUE_ARM_M, 1.0)
-        self.unit = np.concatenate([self.q_unit, k.f_max, np.full(self.ns, MM)])
+        self.unit = np.concatenate([self.q_unit, k.f_max,
+                                    np.full(self.ns, 1.0 if self.n_points else MM)])
         self.up = np.array([[k.node_dof[i], k.node_dof[i] + 1] for i in fitter.upper]).ravel()
         self.hessian_step = float(fitter.params["equilibrium"]["hessian_step_m"])
         self.corner_radius = float(fitter.params["contour"]["corner_radius_m"])
@@ -326,7 +265,11 @@ class FrameNLP:
         jac[self.sq, self.sa] = lpat.T
         node_col = self.nq + self.na + np.repeat(np.arange(self.ns), 2)
         self.sp_rows = self.n_eq + np.arange(self.n_sp)
-        jac[self.sp_rows, self.up] = True
+        if self.n_points:        # a point may lie on any edge of the upper surface
+            for c in range(2):
+                jac[np.ix_(self.sp_rows[c::2], self.up[c::2])] = True
+        else:
+            jac[self.sp_rows, self.up] = True
         jac[self.sp_rows, node_col] = True
         self.sp_node_col = node_col
         o = np.arange(self.n_ord)
@@ -359,11 +302,17 @@ class FrameNLP:
         hes[self.sq, self.sa] = lpat.T
         hes[self.sa, self.sa] = np.eye(self.na, dtype=bool)
         hes[self.ss, self.ss] = np.eye(self.ns, dtype=bool)
-        hes[self.up, node_col] = hes[node_col, self.up] = True       # nearest mode
+        if self.n_points:         # X(u): d2 / du dX, and the nearest mode's J^T J
+            s_cols = np.arange(self.ss.start, self.nx)
+            hes[np.ix_(self.up, self.up)] = True
+            hes[np.ix_(self.up, s_cols)] = hes[np.ix_(s_cols, self.up)] = True
+        else:
+            hes[self.up, node_col] = hes[node_col, self.up] = True   # nearest mode
         self.hess_sparse = Sparse(np.triu(hes))
         # constant parts of the Jacobian (row-major dense template)
         self._jac0 = np.zeros((self.ng, self.nx))
-        self._jac0[self.sp_rows, self.up] = self.q_unit[self.up] / MM
+        if not self.n_points:
+            self._jac0[self.sp_rows, self.up] = self.q_unit[self.up] / MM
         self._jac0[self.r_ord.start + o, self.ss.start + o] = -1.0
         self._jac0[self.r_ord.start + o, self.ss.start + o + 1] = 1.0
         self._eq_scale = self.row_scale[:, None] * self.q_unit[None, :]
@@ -382,11 +331,19 @@ class FrameNLP:
         self._cost_unit = float(self.fitter.cost_unit[cost])
         self._cache = None
 
+    def set_points(self, points: np.ndarray, cost: str) -> None:
+        """Load the observed points (m, 2) m (points layout) and the cost name."""
+        self.observed = np.asarray(points, float).reshape(self.n_points, 2)
+        self.cost_name = cost
+        self._cost_unit = float(self.fitter.cost_unit[cost])
+        self._cache = None
+
     def pack(self, q: np.ndarray, a: np.ndarray, s: np.ndarray) -> np.ndarray:
         return np.concatenate([q, a, s]) / self.unit
 
     def unpack(self, x: np.ndarray):
-        """``Q`` (ndof,) m/rad, ``a`` (36,) N and ``s`` (8,) m of the scaled ``x``."""
+        """``Q`` (ndof,) m/rad, ``a`` (36,) N and ``s`` (8,) m (points layout: ``u``
+        (m,), node index units) of the scaled ``x``."""
         v = x * self.unit
         return v[self.sq], v[self.sa], v[self.ss]
 
@@ -402,13 +359,13 @@ class FrameNLP:
 
     def _forces(self, d: dict) -> dict:
         if "F" not in d:
-            from vocaltract.inversion.fit import _equilibrium
-            d["F"] = _equilibrium(self.k, d["q"], d["a"])
+            d["F"] = equilibrium(self.k, d["q"], d["a"])
         return d
 
     def _jacobians(self, d: dict) -> dict:
         if "K" not in d:
-            d["F"], d["K"] = _jacobian(self.k, d["q"], d["a"], self.fitter.fd_steps)
+            d["F"], d["K"] = equilibrium_and_jacobian(self.k, d["q"], d["a"],
+                                                      self.fitter.fd_steps)
             d["jl"] = kinematics.fibre_jacobian(self.k, d["q"])
         return d
 
@@ -439,23 +396,51 @@ class FrameNLP:
             d["seg"] = (loc, dv)
         return d["seg"]
 
+    def point_positions(self, q: np.ndarray, u: np.ndarray):
+        """The material points ``X(u)`` (m, 2) m of the upper surface (points layout):
+        ``X(u) = (1 - w) X_k + w X_(k+1)``, ``k = floor(u)`` (the last edge for ``u`` at
+        the tip), ``w = u - k``; with ``k`` (m,), ``w`` (m,) and the edges ``X_(k+1) -
+        X_k`` (m, 2) m, i.e. ``dX/du``."""
+        xn = q[self.up].reshape(-1, 2)
+        k = np.clip(np.floor(u).astype(np.int64), 0, len(xn) - 2)
+        w = u - k
+        edge = xn[k + 1] - xn[k]
+        return xn[k] + w[:, None] * edge, k, w, edge
+
     def _node_residual(self, d: dict) -> np.ndarray:
-        """``(X_k - C(s_k)) / mm`` (16,)."""
+        """``(X_k - C(s_k)) / mm`` (16,); points layout: ``(X(u_j) - P_j) / mm`` (2 m,)."""
+        if self.n_points:
+            return (self.point_positions(d["q"], d["s"])[0] - self.observed).ravel() / MM
         return (d["q"][self.up] - self.curve.evaluate(d["s"]).ravel()) / MM
+
+    def _observation_entries(self, d: dict):
+        """The observation rows' variable Jacobian entries: values, rows, columns (the
+        contour rows' ``-C'(s)``; the points' ``1 - w``, ``w`` on the edge's two nodes and
+        ``dX/du`` on ``u``, per scaled variable)."""
+        if not self.n_points:
+            return -self.curve.evaluate(d["s"], 1).ravel(), self.sp_rows, self.sp_node_col
+        _, k, w, edge = self.point_positions(d["q"], d["s"])
+        j = np.repeat(np.arange(self.ns), 2)
+        c = np.tile([0, 1], self.ns)
+        d0, d1 = self.up[2 * k[j] + c], self.up[2 * (k[j] + 1) + c]
+        rows = np.repeat(self.sp_rows, 3)
+        cols = np.stack([d0, d1, self.sp_node_col], 1).ravel()
+        vals = np.stack([(1.0 - w[j]) * self.q_unit[d0] / MM, w[j] * self.q_unit[d1] / MM,
+                         edge.ravel() / MM], 1).ravel()
+        return vals, rows, cols
 
     def constraints(self, x: np.ndarray) -> np.ndarray:
         """``g(x)`` (ng,)."""
         d = self._forces(self._at(x))
         return np.concatenate([d["F"] * self.row_scale, self._node_residual(d),
-                               np.diff(x[self.ss]), self._segments(d)])
+                               np.diff(x[self.ss])[:self.n_ord], self._segments(d)])
 
     def constraint_jacobian(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``g(x)`` and the nonzeros of ``dg/dx`` (in :attr:`jac_sparse` order)."""
         d = self._jacobians(self._at(x))
         loc, dv = self._segment_local(d)
         values = _jacobian_values(d["K"], d["jl"], self._eq_scale, self._fa_scale,
-                                  self.curve.evaluate(d["s"], 1), self.sp_rows,
-                                  self.sp_node_col, self._jac0, loc, dv, self._loc_dof,
+                                  *self._observation_entries(d), self._jac0, loc, dv, self._loc_dof,
                                   self.r_seg.start, self.jac_sparse.flat)
         return self.constraints(x), values
 
@@ -499,7 +484,10 @@ class FrameNLP:
         g[self.sa] = 2.0 * p[0] * r * dr_a
         if dr_l is not None:
             g[self.sq] += 2.0 * p[0] * ((r * dr_l) @ self._jacobians(d)["jl"]) * self.q_unit
-        if p[1] != 0.0:
+        if p[1] != 0.0 and self.n_points:
+            vals, rows, cols = self._observation_entries(d)
+            np.add.at(g, cols, 2.0 * p[1] * self._node_residual(d)[rows - self.n_eq] * vals)
+        elif p[1] != 0.0:
             e = self._node_residual(d)
             g[self.up] += 2.0 * p[1] * e * self.q_unit[self.up] / MM
             g[self.ss] -= 2.0 * p[1] * (e.reshape(-1, 2) * self.curve.evaluate(d["s"], 1)).sum(1)
@@ -520,7 +508,7 @@ class FrameNLP:
         big = float(np.max(np.abs(mu)))
         if big > 0.0:
             t = self.hessian_step / big
-            _, kq = _jacobian(k, q + t * mu, a, fit.fd_steps)
+            _, kq = equilibrium_and_jacobian(k, q + t * mu, a, fit.fd_steps)
             _hessian_equilibrium(h, d["K"], kq, t, d["jl"],
                                  kinematics.fibre_jacobian(k, q + t * mu), qu, self._fv_fmax)
         # cost (per scaled variable)
@@ -541,7 +529,8 @@ class FrameNLP:
                     cross = 2.0 * c * dr_a[:, None] * jr
                     h[self.sa, self.sq] += cross
                     h[self.sq, self.sa] += cross.T
-                    _, kx = _jacobian(k, q, a + 2.0 * c * r * dr_l / fit.fv0, fit.fd_steps)
+                    _, kx = equilibrium_and_jacobian(k, q, a + 2.0 * c * r * dr_l / fit.fv0,
+                                                     fit.fd_steps)
                     dk = d["K"] - kx
                     h[self.sq, self.sq] += 0.5 * (dk + dk.T) * quq
         # segment rows: 2 lam ((J_b - J_a)^T (J_b - J_a) + (p_b - p_a) . d2(p_b - p_a)); the
@@ -557,6 +546,9 @@ class FrameNLP:
             _hessian_segments(h, ls, loc, dv, self._loc_dof, self._end_body, self.seg_a,
                               self.seg_b, self._points(d)[0], condyle, ddc,
                               q[k.ih:k.ih + 2].copy(), k.ij, k.ih, qu, bones.JAW, bones.HYOID)
+        if self.n_points:
+            self._hessian_points(h, d, p, lam_f, lam_g)
+            return h.ravel()[self.hess_sparse.flat]
         # contour rows (exact mode: their multipliers; nearest mode: their squares)
         d2c = self.curve.evaluate(s, 2) * MM
         ls = lam_g[self.r_sp].reshape(-1, 2)
@@ -573,188 +565,25 @@ class FrameNLP:
         h[self.ss, self.ss] += np.diag(diag_s)
         return h.ravel()[self.hess_sparse.flat]
 
-
-def _jacobian(kern, q, a, steps):
-    from vocaltract.inversion.fit import _equilibrium_and_jacobian
-    return _equilibrium_and_jacobian(kern, q, a, steps)
-
-
-# ---------------------------------------------------------------------- casadi bindings
-def _callback_class():
-    import casadi
-
-    class Callback(casadi.Callback):
-        """A casadi Function evaluated by ``fn(inputs) -> outputs`` on numpy arrays (the
-        raw nonzero buffers, no copies), with an optional Jacobian ``(sparsities, fn)``: one
-        output per (output, input) pair, e.g. ``[d out0 / d in0, d out0 / d in1]``."""
-
-        def __init__(self, name, sp_in, sp_out, fn, jac=None, opts=None):
-            casadi.Callback.__init__(self)
-            self._sp_in, self._sp_out, self._fn, self._jac = sp_in, sp_out, fn, jac
-            self._keep = []
-            self.construct(name, opts or {})
-
-        def get_n_in(self):
-            return len(self._sp_in)
-
-        def get_n_out(self):
-            return len(self._sp_out)
-
-        def get_sparsity_in(self, i):
-            return self._sp_in[i]
-
-        def get_sparsity_out(self, i):
-            return self._sp_out[i]
-
-        def has_eval_buffer(self):
-            return True
-
-        def eval_buffer(self, arg, res):
-            args = [None if v is None else np.frombuffer(v, dtype=np.float64) for v in arg]
-            for buf, value in zip(res, self._fn(args)):
-                if buf is not None:
-                    np.frombuffer(buf, dtype=np.float64)[:] = value
-            return 0
-
-        def has_jacobian(self):
-            return self._jac is not None
-
-        def get_jacobian(self, name, inames, onames, opts):
-            sp, fn = self._jac
-            cb = Callback(name, list(self._sp_in) + list(self._sp_out), sp, fn, opts=opts)
-            self._keep.append(cb)
-            return cb
-
-    return Callback
-
-
-class Solver:
-    """The casadi ``nlpsol`` of a :class:`FrameNLP` with the derivatives of the module
-    docstring: ``name`` "ipopt" (exact Hessian or ``hessian: limited-memory``) or
-    "sqpmethod" (casadi's SQP with a QP solver); ``options`` for casadi/the solver (dotted
-    ``ipopt.*`` keys for IPOPT). The functions are built once; :meth:`solve` takes the
-    bounds and the start point of each frame."""
-
-    def __init__(self, nlp: FrameNLP, name: str, options: dict):
-        import casadi
-
-        self.nlp, self.name = nlp, name
-        Callback = _callback_class()
-        dense = casadi.Sparsity.dense
-        nx, ng = nlp.nx, nlp.ng
-        jac_sp = nlp.jac_sparse.casadi()
-        keep = []
-
-        def cb(*args, **kw):
-            out = Callback(*args, **kw)
-            keep.append(out)
-            return out
-        f = cb("f", [dense(nx, 1), dense(2, 1)], [dense(1, 1)],
-               lambda a: [nlp.objective(a[0], a[1])],
-               jac=([dense(1, nx), dense(1, 2)],
-                    lambda a: [nlp.gradient(a[0], a[1]), nlp.objective_terms(a[0])]))
-        g = cb("g", [dense(nx, 1)], [dense(ng, 1)], lambda a: [nlp.constraints(a[0])],
-               jac=([jac_sp], lambda a: [nlp.constraint_jacobian(a[0])[1]]))
-        x = casadi.MX.sym("x", nx)
-        p = casadi.MX.sym("p", 2)
-        opts = {"print_time": False, "calc_lam_p": False, "bound_consistency": False}
-        opts.update(options)
-        hess = options.get("ipopt.hessian_approximation", "exact") == "exact" and \
-            options.get("hessian_approximation", "exact") == "exact"
-        if name == "ipopt":
-            opts["grad_f"] = cb("grad_f", [dense(nx, 1), dense(2, 1)],
-                                [dense(1, 1), dense(nx, 1)],
-                                lambda a: [nlp.objective(a[0], a[1]), nlp.gradient(a[0], a[1])])
-            opts["jac_g"] = cb("jac_g", [dense(nx, 1), dense(2, 1)], [dense(ng, 1), jac_sp],
-                               lambda a: nlp.constraint_jacobian(a[0]))
-            if hess:
-                opts["hess_lag"] = cb(
-                    "hess_lag", [dense(nx, 1), dense(2, 1), dense(1, 1), dense(ng, 1)],
-                    [nlp.hess_sparse.casadi()],
-                    lambda a: [nlp.hessian(a[0], a[1], float(a[2][0]), a[3])])
-        else:
-            opts["jac_fg"] = cb(
-                "jac_fg", [dense(nx, 1), dense(2, 1)],
-                [dense(1, 1), dense(nx, 1), dense(ng, 1), jac_sp],
-                lambda a: [nlp.objective(a[0], a[1]), nlp.gradient(a[0], a[1]),
-                           *nlp.constraint_jacobian(a[0])])
-            if hess:
-                full = _full_pattern(nlp.hess_sparse)
-                opts["hess_lag"] = cb(
-                    "hess_lag", [dense(nx, 1), dense(2, 1), dense(1, 1), dense(ng, 1)],
-                    [full.casadi()],
-                    lambda a: [_unfold(nlp, full, nlp.hessian(a[0], a[1], float(a[2][0]),
-                                                              a[3]))])
-        self._keep = keep
-        self.reset_totals()
-        # qpOASES prints its banner on stdout (IPOPT's is off: option sb)
-        self._quiet = _banner_to_stderr if name != "ipopt" else contextlib.nullcontext
-        with self._quiet():
-            self.function = casadi.nlpsol(f"fit_{name}", name,
-                                          {"x": x, "p": p, "f": f(x, p), "g": g(x)}, opts)
-
-    def reset_totals(self) -> None:
-        """Zero :attr:`totals`: casadi's wall-clock timers of the model functions
-        (``t_wall_nlp_*``, s), the solves' wall time (``t_wall_total``) and the iterations,
-        summed over the solves since."""
-        self.totals = {}
-
-    def solve(self, x0, lbx, ubx, lbg, ubg, p, lam_x0=None, lam_g0=None) -> dict:
-        """One solve; returns ``x``, ``lam_x``, ``lam_g`` (numpy), ``f``, the solver's
-        ``status`` string, ``success`` and ``iterations``."""
-        kw = {} if lam_x0 is None else {"lam_x0": lam_x0, "lam_g0": lam_g0}
-        t0 = time.perf_counter()
-        with self._quiet():
-            sol = self.function(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, p=p, **kw)
-        self.totals["t_wall_total"] = self.totals.get("t_wall_total", 0.0) + \
-            time.perf_counter() - t0
-        st = self.function.stats()
-        for key, v in st.items():
-            if key.startswith("t_wall_"):
-                self.totals[key] = self.totals.get(key, 0.0) + float(v)
-        self.totals["iterations"] = self.totals.get("iterations", 0.0) + \
-            float(st.get("iter_count", 0))
-        return {"x": np.asarray(sol["x"]).ravel(), "lam_x": np.asarray(sol["lam_x"]).ravel(),
-                "lam_g": np.asarray(sol["lam_g"]).ravel(), "f": float(sol["f"]),
-                "status": str(st.get("return_status", "")), "success": bool(st["success"]),
-                "iterations": int(st.get("iter_count", 0))}
-
-
-@contextlib.contextmanager
-def _banner_to_stderr():
-    """Send what the bundled C++ libraries print on the process's stdout (IPOPT's and
-    qpOASES's banners) to stderr, so that a ``--json`` command's stdout stays one JSON
-    object."""
-    try:
-        out = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):       # no real stdout (e.g. captured)
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(out)
-    try:
-        os.dup2(sys.stderr.fileno(), out)
-        yield
-    finally:
-        sys.stdout.flush()
-        os.dup2(saved, out)
-        os.close(saved)
-
-
-def _full_pattern(upper: Sparse) -> Sparse:
-    pat = np.zeros(upper.shape, bool)
-    pat[upper.rows, upper.cols] = True
-    return Sparse(pat | pat.T)
-
-
-def _unfold(nlp: FrameNLP, full: Sparse, upper_values: np.ndarray) -> np.ndarray:
-    """The full symmetric Hessian's nonzeros from the upper triangle's."""
-    h = np.zeros(full.shape)
-    h.ravel()[nlp.hess_sparse.flat] = upper_values
-    h = h + np.triu(h, 1).T
-    return h.ravel()[full.flat]
-
-
-def bone_index(kern, name: str) -> int:
-    """Index in ``Q`` of the bony DOF ``name``."""
-    return kern.ij + BONE_DOFS.index(name)
+    def _hessian_points(self, h, d, p, lam_f, lam_g) -> None:
+        """The point rows' Hessian into ``h`` (per scaled variable): ``X(u)`` is bilinear in
+        ``u`` and the edge's nodes, ``d2 X / du dX_k = -1``, ``d2 X / du dX_(k+1) = +1``,
+        weighted by the rows' multipliers; the nearest mode adds ``2 p_1 (J^T J + e . d2X)``
+        of the squared distances."""
+        vals, rows, cols = self._observation_entries(d)
+        m = lam_g[self.r_sp].copy()
+        if p[1] != 0.0:
+            w = 2.0 * lam_f * p[1]
+            jp = np.zeros((self.n_sp, self.nx))
+            jp[rows - self.n_eq, cols] = vals
+            h += w * (jp.T @ jp)
+            m += w * self._node_residual(d)
+        _, k, _, _ = self.point_positions(d["q"], d["s"])
+        for j in range(self.ns):
+            u = self.ss.start + j
+            for c in range(2):
+                for node, sign in ((k[j], -1.0), (k[j] + 1, 1.0)):
+                    dof = self.up[2 * node + c]
+                    v = sign * m[2 * j + c] * self.q_unit[dof] / MM
+                    h[u, dof] += v
+                    h[dof, u] += v
