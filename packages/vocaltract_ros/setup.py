@@ -40,6 +40,7 @@ setup(
             f'fit_to_lambda = {PACKAGE}.fit_bridge:main',
             f'acoustics = {PACKAGE}.acoustics:main',
             f'bag_play = {PACKAGE}.bag_play:main',
+            f'compile_kernels = {PACKAGE}.compile_kernels:main',
         ],
     },
 )

@@ -17,7 +17,7 @@ PACKAGE = Path(vocaltract.__file__).resolve().parent
 RANK = {"physics": 0, "control": 1, "acoustics": 1, "inversion": 2, "analysis": 3, "io": 3}
 #: Top-level modules every part may use; they import no part (but ``cli``, the command,
 #: and ``model``, the import path of earlier versions).
-INFRASTRUCTURE = {"errors", "paths", "cluster", "figures"}
+INFRASTRUCTURE = {"errors", "paths", "cluster", "figures", "numba_cache"}
 
 
 def _modules():
@@ -100,9 +100,11 @@ def test_imports_run_one_way(rel, path):
     imported = _imports(rel, path)
     if len(rel.parts) == 1:
         if rel.stem == "__init__":
-            # the package's root imports none of its modules: ``import vocaltract`` is
-            # cheap and cannot form a cycle with any part
-            assert not imported, imported
+            # the package's root imports none of its modules but numba_cache (standard
+            # library only; it must point numba's cache before any kernel is defined):
+            # ``import vocaltract`` is cheap and cannot form a cycle with any part
+            assert imported <= {"vocaltract", "vocaltract.numba_cache"}, imported
+            assert not _imports(Path("numba_cache.py"), PACKAGE / "numba_cache.py")
         elif rel.stem == "model":
             # the old import path re-exports the physics part's model, nothing higher
             assert imported and {_part(n) for n in imported} == {"physics"}, imported

@@ -2,7 +2,7 @@
 rest): the generalised forces ``F(Q, a) = G(Q) + J^T f_c(Q) - J_l(Q)^T (fv(0) a + K_p
 [l(Q) - l_rest]^+)`` (ndof,) N (rotation rows N m) of the configuration ``Q`` (ndof,) and
 the static active fibre forces ``a`` (36,) N, evaluated by the simulator's own compiled
-forces (:func:`vocaltract.physics.system.forces`: the model's equations are written once),
+forces (:func:`vocaltract.physics.motion.forces`: the model's equations are written once),
 and their Jacobian ``dF/dQ`` (ndof, ndof).
 """
 
@@ -11,14 +11,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from vocaltract.physics import contact, system
+from vocaltract.physics import contact, kinematics, linearisation, motion
 
 
 @njit(cache=True)
 def equilibrium_and_jacobian(kern, q, a, steps):
     """``F(Q, a)`` (ndof,) of eq. (A7) at rest and ``dF/dQ`` (ndof, ndof).
 
-    :func:`system.linearised_matrix` (``-K`` of the tongue FE and the fibres) is exact but
+    :func:`linearisation.linearised_matrix` (``-K`` of the tongue FE and the fibres) is exact but
     for the terms it leaves out: the palate contact of a node whose nearest wall point is a
     vertex, and the rotation of the bones' point Jacobians, ``sum_p f_p . d2 p / dq2``,
     which is nonzero only on three diagonal entries (jaw ``x0`` through the curved condyle
@@ -29,9 +29,9 @@ def equilibrium_and_jacobian(kern, q, a, steps):
     DOF together (``steps`` (ndof,), m or rad), less their exact off-diagonal couplings.
     """
     zero = np.zeros(kern.ndof)
-    base, _, _ = system.forces(kern, q, zero, a, True, True)
-    jac = -system.linearised_matrix(kern, q, zero, a, 0.0, 0.0, 1.0, False)
-    x, _, _, pj, pd, pn = system.node_points(kern, q, zero)
+    base, _, _ = motion.forces(kern, q, zero, a, True, True)
+    jac = -linearisation.linearised_matrix(kern, q, zero, a, 0.0, 0.0, 1.0, False)
+    x, _, _, pj, pd, pn = kinematics.node_points(kern, q, zero)
     h = steps[0]                                   # a length step (a tongue coordinate)
     stiff = np.zeros((2, 2))
     for i in kern.contact_nodes:
@@ -59,7 +59,7 @@ def equilibrium_and_jacobian(kern, q, a, steps):
     qq = q.copy()
     for r in rot:
         qq[r] += steps[r]
-    g, _, _ = system.forces(kern, qq, zero, a, True, True)
+    g, _, _ = motion.forces(kern, qq, zero, a, True, True)
     for r in rot:
         known = 0.0
         for s in rot:
@@ -73,5 +73,5 @@ def equilibrium_and_jacobian(kern, q, a, steps):
 def equilibrium(kern, q, a):
     """``F(Q, a)`` (ndof,) of eq. (A7) at rest (``Qdot = Qddot = 0``): N, rotation rows
     N m."""
-    g, _, _ = system.forces(kern, q, np.zeros(kern.ndof), a, True, True)
+    g, _, _ = motion.forces(kern, q, np.zeros(kern.ndof), a, True, True)
     return g

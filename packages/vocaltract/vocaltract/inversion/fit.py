@@ -90,7 +90,7 @@ from vocaltract.inversion.fit_parameters import load_fit_parameters
 from vocaltract.inversion.nlp_solver import Solver
 from vocaltract.inversion.observation import (FitInputError, FitResult, Observation,
                                               polyline_distances, surface_coordinates)
-from vocaltract.physics import maeda, system
+from vocaltract.physics import kinematics, maeda, motion
 from vocaltract.physics.model import BONE_DOFS
 
 COSTS = ("cocontraction", "force")
@@ -186,13 +186,13 @@ class Fitter:
     def forces_from_lambda(self, q: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """Static active force ``a`` (36,) N of eq. (2) for ``lam`` at ``q``."""
         k = self.model.kernel
-        length, _ = system.fibre_kinematics(k, q, np.zeros(k.ndof))
-        return system.muscle_drive(k, np.asarray(lam, float), length, np.zeros_like(length))
+        length, _ = kinematics.fibre_kinematics(k, q, np.zeros(k.ndof))
+        return motion.muscle_drive(k, np.asarray(lam, float), length, np.zeros_like(length))
 
     def lambda_from_forces(self, q: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``lambda = l(Q) - ln(1 + a / rho) / c`` (m): the inverse of eq. (2) at rest."""
         k = self.model.kernel
-        length, _ = system.fibre_kinematics(k, q, np.zeros(k.ndof))
+        length, _ = kinematics.fibre_kinematics(k, q, np.zeros(k.ndof))
         return length - np.log1p(np.clip(a, 0.0, k.f_max) / k.rho) / k.c
 
     def residual_terms(self, q: np.ndarray, lam: np.ndarray) -> tuple[float, float]:
@@ -201,8 +201,8 @@ class Fitter:
         k = self.model.kernel
         zero = np.zeros(k.ndof)
         total = self.model.static_forces(q, lam)
-        passive, _ = system.passive_forces(k, q, zero, False)
-        with_contact, _ = system.passive_forces(k, q, zero, True)
+        passive, _ = motion.passive_forces(k, q, zero, False)
+        with_contact, _ = motion.passive_forces(k, q, zero, True)
         terms = np.abs(np.concatenate([passive, with_contact - passive,
                                        total - with_contact]))
         res = float(np.max(np.abs(total)))
@@ -511,7 +511,7 @@ class Fitter:
         a = np.clip(a_raw, 0.0, k.f_max)
         lam = self.lambda_from_forces(q, a)
         res, rel = self.residual_terms(q, lam)
-        length, _ = system.fibre_kinematics(k, q, np.zeros(k.ndof))
+        length, _ = kinematics.fibre_kinematics(k, q, np.zeros(k.ndof))
         contour = frame["contour"]
         if contour is None:          # observed points: each from its material point X(u)
             node = np.linalg.norm(nlp.point_positions(q, s)[0] - nlp.observed, axis=1)
