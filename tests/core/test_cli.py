@@ -398,3 +398,27 @@ def test_experiments_ablations_verdicts_follow_from_their_numbers(experiments_al
     for quantity, c in reported.items():
         assert c["ours"] == "fails"
         assert (c["note"] == "holds in no variant") == (not abl["attribution"][quantity])
+
+
+# ------------------------------------------------------------------------------ compile
+def test_compile_fills_the_cache_and_says_where(tmp_path):
+    """``vocaltract compile`` (warm in the test environment: the bootstrap compiled) exits
+    0 and names the cache it filled."""
+    run = vocaltract("compile", cwd=tmp_path)
+    assert "cached in" in run.stderr
+
+
+# ------------------------------------------------------------------------------ recordings
+def test_synth_recording_check_in_a_reduced_form(tmp_path):
+    """``vocaltract synth-recording OUT --check`` as a user runs it, on 8 frames: the files
+    of an XRMB session, then import + fit-sequence + the comparison with the truth; every
+    frame meets the criterion and the pellets are found within noise (0.1 mm) of the
+    truth plus the criterion's 0.5 mm."""
+    out = _json(vocaltract("synth-recording", tmp_path / "s", "--frames", 8, "--check",
+                           "--jobs", 1, "--save", tmp_path / "check.json", cwd=tmp_path))
+    assert {p.name for p in (tmp_path / "s").iterdir()} >= {"session.txy", "session_pal.dat",
+                                                           "truth.npz", "import"}
+    check = out["check"]
+    assert check["frames"] == 8 and check["success_rate"] == 1.0
+    assert check["pellet_error_m"]["max"] < 5e-4 + 5e-4
+    assert json.loads((tmp_path / "check.json").read_text())["check"] == check

@@ -104,3 +104,21 @@ def test_an_imported_recording_is_fitted_live(make_node, namespace, tmp_path):
     assert abs(msgs[-1].header.stamp.sec + 1e-9 * msgs[-1].header.stamp.nanosec - last) < 1e-6
     assert all(m.success for m in msgs), [m.message for m in msgs if not m.success]
     assert max(m.node_distance_max for m in msgs) <= 5e-4
+
+
+def test_bag_play_executable_plays_and_exits(executable, make_node, namespace, processes,
+                                             tmp_path, lambdas):
+    """The installed ``bag_play`` as a user starts it: it publishes every lambda of the bag
+    (in order) on its namespace's ``lambda`` and exits 0 at the end."""
+    from vocaltract_msgs.msg import Lambda
+
+    names, lams = lambdas
+    bag = _bag(tmp_path / 'bag', names, lams)
+    probe = make_node(namespace=namespace)
+    got = Collector(probe, Lambda, 'lambda', qos=100)
+    process = processes([executable('bag_play'), '--ros-args', '-r', f'__ns:={namespace}',
+                         '-p', f'bag:={bag}', '-p', 'rate:=4.0'])
+    assert process.wait(timeout=60) == 0, process.stderr.read()
+    wait_for(lambda: len(got.messages) == len(lams), timeout=10, what='every lambda')
+    for m, lam in zip(got.messages, lams):
+        assert np.allclose(m.lambda_m, lam)
