@@ -16,9 +16,9 @@ is still printed), 2 on malformed input.
 cold (from rest) and warm (from the previous frame's fit), by every solver variant of
 ``benchmark.solvers`` in ``config/fit.yaml`` (and the production variant ``solver.default``
 if the list leaves it out), in one run on the same frames; then the production solver warm
-over a whole sentence. A variant that raises is reported as failed (``{"failed": message}``) and the
-benchmark goes on with the others. Reported per variant: wall and CPU time per frame
-(median, 90th percentile), iterations, success by the paper's criterion
+over a whole sentence. A variant that raises is reported as failed (``{"failed":
+message}``) and the benchmark goes on with the others. Reported per variant: wall and CPU
+time per frame (median, 90th percentile), iterations, success by the paper's criterion
 (:meth:`vocaltract.inversion.fit.Fitter.assess`, the same for all), status counts, the cost
 against the production solver's on the frames both fitted and every ratio of time to the
 production solver's; for the production solver the share of the time spent in the model's

@@ -22,8 +22,9 @@ from that frame; then each run still unsuccessful that a successful frame preced
 from it; then each frame still unsuccessful alone from rest (a retry is stored only when it
 succeeds). Arrays (n = 519 rows):
 
-- ``done``, ``success`` (bool), ``status`` (str, :data:`vocaltract.inversion.observation.STATUSES`),
-  ``message`` (str), ``sentence`` (int), ``time_s``;
+- ``done``, ``success`` (bool), ``status`` (str,
+  :data:`vocaltract.inversion.observation.STATUSES`), ``message`` (str), ``sentence`` (int),
+  ``time_s``;
 - ``lam`` (n, 36) m, ``q`` (n, ndof) (m, rad), ``landmarks`` (n, 4, 2) m (``landmark_names``
   MN, TT, TB, TD of the fitted configuration);
 - ``node_distance_max`` (m, the largest distance of an upper node from the contour),

@@ -61,6 +61,13 @@ central differences of the Lagrangian's gradient.
 The solver sees sparse derivatives: the structural pattern of ``dF/dQ`` (the tongue FE's
 couplings, each fibre's DOF among themselves, the bones' rows and columns dense), of ``J_l``
 and of the contour rows; the Hessian on the same pattern.
+
+Observed points (``FrameNLP(fitter, points=m)``, issue 27): ``s`` is replaced by the points'
+material coordinates ``u`` (m,) on the upper surface (node index units, root 0; held fixed by
+equal bounds once a session has found them), ``X(u) = (1 - w) X_k + w X_(k+1)`` with ``k =
+floor(u)``, ``w = u - k``; the contour rows by ``(X(u_j) - P_j) / mm`` (2 m) and no order
+rows. Their Jacobian is ``1 - w``, ``w`` on the edge's nodes and ``X_(k+1) - X_k`` on ``u``;
+their Hessian the bilinear ``d2 X / du dX = -1, +1`` (and the nearest mode's ``J^T J``).
 """
 
 from __future__ import annotations
@@ -440,8 +447,8 @@ class FrameNLP:
         d = self._jacobians(self._at(x))
         loc, dv = self._segment_local(d)
         values = _jacobian_values(d["K"], d["jl"], self._eq_scale, self._fa_scale,
-                                  *self._observation_entries(d), self._jac0, loc, dv, self._loc_dof,
-                                  self.r_seg.start, self.jac_sparse.flat)
+                                  *self._observation_entries(d), self._jac0, loc, dv,
+                                  self._loc_dof, self.r_seg.start, self.jac_sparse.flat)
         return self.constraints(x), values
 
     def _cost_residuals(self, d: dict):

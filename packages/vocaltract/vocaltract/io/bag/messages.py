@@ -5,11 +5,11 @@ and the simulator's state messages of a static configuration.
 :func:`state_messages` gives, for a configuration ``Q`` at rest (a fitted frame), the
 ``articulator_state`` and ``mesh_state`` messages with the fields the simulator node fills
 (bony DOF in m/rad with zero rates, the MN/TT/TB/TD landmarks, every node's position with
-zero velocity and the magnitude of its palate contact force, N), so that a bag of fitted frames reads like a
-recorded run: ``vocaltract acoustics synth`` voices it and :func:`vocaltract.io.bag.read_bag`
-reads it. :func:`observed_frame_message` gives a frame of observed points as the fitter's
-live input, :func:`write_bag` writes such messages into a bag, and :func:`bag_times` puts
-a session's trials on one time line.
+zero velocity and the magnitude of its palate contact force, N), so that a bag of fitted
+frames reads like a recorded run: ``vocaltract acoustics synth`` voices it and
+:func:`vocaltract.io.bag.read_bag` reads it. :func:`observed_frame_message` gives a frame
+of observed points as the fitter's live input, :func:`write_bag` writes such messages into a
+bag, and :func:`bag_times` puts a session's trials on one time line.
 """
 
 from __future__ import annotations
