@@ -300,7 +300,6 @@ class Fitter:
         contour (or points), after loading the frame into its program. Observed points:
         their material coordinates are held at ``warm``'s when it has them for the same
         names (a session's points, found once), else free on the upper surface."""
-        k = self.model.kernel
         if obs.points is not None:
             return self._points_frame(obs, cost, warm)
         nlp = self._program()
