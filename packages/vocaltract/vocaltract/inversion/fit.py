@@ -329,9 +329,8 @@ class Fitter:
         if held:
             u0 = np.asarray(warm.point_arc, float)
             frame["lbx"][nlp.ss] = frame["ubx"][nlp.ss] = u0
-        else:
-            q0 = warm.q if warm is not None and warm.q is not None else self.q_rest
-            u0 = surface_coordinates(self.model.node_positions_q(q0)[self.upper],
+        else:                 # a cold start (:meth:`_start`): the feet on the rest surface
+            u0 = surface_coordinates(self.model.node_positions_q(self.q_rest)[self.upper],
                                      nlp.observed)
             frame["lbx"][nlp.ss], frame["ubx"][nlp.ss] = 0.0, float(last)
         frame.update(cost=cost, contour=None, names=names, u0=u0, held=held)
