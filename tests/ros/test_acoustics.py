@@ -259,7 +259,7 @@ def test_executable_publishes_formants_and_exits_cleanly(executable, make_node, 
     wait_for(answered, timeout=300, interval=0.05, what='formants from the executable')
     assert probe.formants.messages[0].valid
     process.send_signal(signal.SIGINT)
-    assert process.wait(timeout=30) == 0
+    assert process.wait(timeout=30) == 0, process.stderr.read()[-3000:]
 
     bad = processes([executable('acoustics'), '--ros-args', '-r', f'__ns:={namespace}',
                      '-p', 'audio_chunk_s:=5.0'])

@@ -9,6 +9,7 @@ and, where there is one, what to do about it.
 import gc
 import sys
 import threading
+import time
 from pathlib import Path
 
 import rclpy
@@ -21,6 +22,8 @@ from vocaltract.errors import VocalTractError
 
 #: Longest wait of one EventsExecutor turn in :func:`spin_node` [s].
 EVENTS_SPIN_TIMEOUT_S = 0.2
+#: How long an EventsExecutor error waits for a signal's shutdown to follow [s].
+SHUTDOWN_WAIT_S = 1.0
 
 
 def report_failure(err, program=None) -> int:
@@ -159,6 +162,14 @@ class NodeExecutors:
         self._spins = []
 
 
+def _shuts_down(wait_s: float) -> bool:
+    """Whether the default context is shut down within ``wait_s`` seconds."""
+    deadline = time.monotonic() + wait_s
+    while rclpy.ok() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return not rclpy.ok()
+
+
 def spin_node(factory, args=None, events=False) -> int:
     """Build the node with ``factory()`` and spin it; returns the process exit status.
 
@@ -169,6 +180,8 @@ def spin_node(factory, args=None, events=False) -> int:
     message without rebuilding a wait set: cheaper for a node that takes hundreds of
     messages a second (the acoustics node in bringup's paced run on the loaded 2-core
     machine: 210 and 241 of 2000 simulation chunks late, against 414 and 328 with rclpy.spin).
+    An error that the EventsExecutor raises while the context shuts down ends the spin
+    cleanly.
     """
     node = None
     status = 0
@@ -180,7 +193,17 @@ def spin_node(factory, args=None, events=False) -> int:
             executor = EventsExecutor()
             executor.add_node(node)
             while rclpy.ok():
-                executor.spin_once(timeout_sec=EVENTS_SPIN_TIMEOUT_S)
+                try:
+                    executor.spin_once(timeout_sec=EVENTS_SPIN_TIMEOUT_S)
+                except RuntimeError:
+                    # rclpy 7.1.6's EventsExecutor can raise (pybind11: "Unable to convert
+                    # call argument '0' to Python object") from the event it was dispatching
+                    # when SIGINT/SIGTERM arrived, before the signal handler has shut the
+                    # context down: 2 of 6 runs of test_acoustics' executable test on a
+                    # loaded machine. A stop if the shutdown follows, else a real error.
+                    if not _shuts_down(SHUTDOWN_WAIT_S):
+                        raise
+                    break
         else:
             rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
