@@ -85,7 +85,7 @@ def test_the_observed_bag_is_the_frames(session):
     """The import's observed_bag holds one ObservedFrame per frame file, at its time, with
     its points and incisor (the fitter's live input)."""
     out, _, _, _ = session
-    seq, frames = load_sequence(out / "import")
+    frames = load_sequence(out / "import")
     data = read_bag(out / "import" / "observed_bag")["/observed_frame"]
     assert np.allclose(data.t, [f["time_s"] for f in frames])
     for k, f in enumerate(frames):

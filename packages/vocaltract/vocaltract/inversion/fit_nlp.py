@@ -77,6 +77,7 @@ from numba import njit
 
 from vocaltract.inversion.contour_curve import ContourCurve
 from vocaltract.inversion.equilibrium import equilibrium, equilibrium_and_jacobian
+from vocaltract.inversion.observation import material_points
 from vocaltract.physics import bones, kinematics
 from vocaltract.physics.muscles import passive_force, passive_stiffness
 
@@ -404,15 +405,10 @@ class FrameNLP:
         return d["seg"]
 
     def point_positions(self, q: np.ndarray, u: np.ndarray):
-        """The material points ``X(u)`` (m, 2) m of the upper surface (points layout):
-        ``X(u) = (1 - w) X_k + w X_(k+1)``, ``k = floor(u)`` (the last edge for ``u`` at
-        the tip), ``w = u - k``; with ``k`` (m,), ``w`` (m,) and the edges ``X_(k+1) -
-        X_k`` (m, 2) m, i.e. ``dX/du``."""
-        xn = q[self.up].reshape(-1, 2)
-        k = np.clip(np.floor(u).astype(np.int64), 0, len(xn) - 2)
-        w = u - k
-        edge = xn[k + 1] - xn[k]
-        return xn[k] + w[:, None] * edge, k, w, edge
+        """The material points ``X(u)`` (m, 2) m of the upper surface of ``q`` (points
+        layout), with ``k``, ``w`` and ``dX/du``
+        (:func:`vocaltract.inversion.observation.material_points`)."""
+        return material_points(q[self.up].reshape(-1, 2), u)
 
     def _node_residual(self, d: dict) -> np.ndarray:
         """``(X_k - C(s_k)) / mm`` (16,); points layout: ``(X(u_j) - P_j) / mm`` (2 m,)."""

@@ -210,9 +210,21 @@ def _inside(kern, p: np.ndarray, what: str, val: dict) -> None:
                             "the vocal-tract wall: outside the oral cavity")
 
 
+def material_points(surface: np.ndarray, u: np.ndarray):
+    """The material points ``X(u)`` (m, 2) of coordinates ``u`` (m,) on the upper surface
+    ``surface`` (K, 2) (its nodes, root to tip; the FE's edges between them): ``X(u) = (1 - w)
+    X_k + w X_(k+1)``, ``k = floor(u)`` (the last edge for ``u`` at the tip), ``w = u - k``;
+    with ``k`` (m,), ``w`` (m,) and the edges ``X_(k+1) - X_k`` (m, 2), i.e. ``dX/du``."""
+    k = np.clip(np.floor(u).astype(np.int64), 0, len(surface) - 2)
+    w = u - k
+    edge = surface[k + 1] - surface[k]
+    return surface[k] + w[:, None] * edge, k, w, edge
+
+
 def surface_coordinates(polyline: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Material coordinates ``u`` (m,) of the feet of ``points`` (m, 2) on ``polyline``
-    (K, 2): ``u = k + t`` for the nearest point ``(1 - t) p_k + t p_(k+1)`` of edge ``k``."""
+    (K, 2): ``u = k + t`` for the nearest point ``(1 - t) p_k + t p_(k+1)`` of edge ``k``
+    (the inverse of :func:`material_points`)."""
     a, b = polyline[:-1], polyline[1:]
     d = b - a
     t = np.clip(((points[:, None, :] - a) * d).sum(-1) / (d * d).sum(-1), 0.0, 1.0)

@@ -24,6 +24,8 @@ from vocaltract.physics.model import BONE_DOFS
 
 #: The vocaltract_msgs types the store knows.
 MESSAGES = ("ArticulatorState", "MeshState", "Lambda", "ObservedFrame")
+#: The vocaltract_msgs type of each topic of :func:`state_messages`.
+STATE_TYPES = {"articulator_state": "ArticulatorState", "mesh_state": "MeshState"}
 #: Landmark fields of ArticulatorState.
 LANDMARK_FIELDS = ("mn", "tt", "tb", "td")
 

@@ -46,10 +46,9 @@ import numpy as np
 
 from vocaltract.cluster import run_tasks, worker_count
 from vocaltract.errors import VocalTractError
-from vocaltract.inversion.fit_corpus import add_cluster_arguments, distribution_stats
+from vocaltract.inversion.fit_corpus import COSTS, add_cluster_arguments, distribution_stats
 from vocaltract.inversion.observation import FitInputError, Observation
 
-COSTS = ("cocontraction", "force")
 #: Frames per task (consecutive, warm-started in order on one worker).
 CHAIN_FRAMES = 250
 #: Frames tried in turn for the calibration before giving up.
@@ -60,9 +59,9 @@ class SequenceError(VocalTractError):
     """The folder is not a readable import of a recording."""
 
 
-def load_sequence(folder: str | Path) -> tuple[dict, list[dict]]:
-    """``(sequence, frames)`` of an import folder: its ``sequence.json`` and each frame's
-    JSON object (``time_s``, ``trial`` added from the sequence), in order."""
+def load_sequence(folder: str | Path) -> list[dict]:
+    """The frames of an import folder in the order of its ``sequence.json``: each frame's
+    JSON object, with ``time_s`` and ``trial`` from the sequence."""
     folder = Path(folder)
     try:
         seq = json.loads((folder / "sequence.json").read_text())
@@ -81,7 +80,7 @@ def load_sequence(folder: str | Path) -> tuple[dict, list[dict]]:
             raise SequenceError(f"{path}: {exc}") from exc
         d["time_s"], d["trial"] = float(entry["time_s"]), int(entry.get("trial", 0))
         frames.append(d)
-    return seq, frames
+    return frames
 
 
 @functools.lru_cache(maxsize=2)
@@ -140,7 +139,7 @@ def fit_sequence(folder, cost: str = "cocontraction", out=None, jobs: int | None
     t0 = time.monotonic()
     folder = Path(folder)
     out = Path(out) if out else folder / "fit"
-    _, frames = load_sequence(folder)
+    frames = load_sequence(folder)
     model, fitter = _worker(cost)
     first, cal = calibrate(fitter, frames)
     chains = [frames[a:a + chain_frames] for a in range(0, len(frames), chain_frames)]
@@ -194,7 +193,8 @@ def _arrays(model, frames, rows, cal, first) -> dict:
 
 def write_fit_bag(path: Path, model, arrays: dict) -> None:
     """The bag of the module docstring (successful frames)."""
-    from vocaltract.io.bag.messages import bag_times, lambda_message, state_messages, write_bag
+    from vocaltract.io.bag.messages import (STATE_TYPES, bag_times, lambda_message,
+                                            state_messages, write_bag)
 
     times = bag_times(arrays["time_s"], arrays["trial"])
     names = [str(n) for n in arrays["fibre_names"]]
@@ -204,8 +204,7 @@ def write_fit_bag(path: Path, model, arrays: dict) -> None:
             t = float(times[i])
             yield t, "/lambda", "Lambda", lambda_message(names, arrays["lambda_m"][i], t)
             for topic, msg in state_messages(model, arrays["q"][i], t).items():
-                yield t, "/" + topic, "ArticulatorState" if topic == "articulator_state" \
-                    else "MeshState", msg
+                yield t, "/" + topic, STATE_TYPES[topic], msg
     write_bag(path, messages())
 
 

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vocaltract.inversion.observation import material_points
 from vocaltract.io.recordings.registration import Similarity, model_palate
 from vocaltract.io.recordings.xrmb import MISSING_CODE, PELLETS
 
@@ -48,12 +49,9 @@ PALATE_STEP_M = 0.002
 
 
 def surface_points(model, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Material points (m, 2) m of coordinates ``u`` (m,) on the upper surface of ``q``:
-    linear between the upper nodes (the elements' edges)."""
-    x = model.node_positions_q(q)[model.geometry.upper_surface]
-    k = np.clip(np.floor(u).astype(int), 0, len(x) - 2)
-    w = (u - k)[:, None]
-    return (1 - w) * x[k] + w * x[k + 1]
+    """Material points (m, 2) m of coordinates ``u`` (m,) on the upper surface of ``q``
+    (:func:`vocaltract.inversion.observation.material_points`)."""
+    return material_points(model.node_positions_q(q)[model.geometry.upper_surface], u)[0]
 
 
 def simulate_pellets(model, basis, trajectory, frames: int, rate_hz: float) -> dict:
@@ -100,8 +98,7 @@ def synth_recording(out, frames: int = 500, rate_hz: float = 100.0, noise_m: flo
     model = Model.from_config()
     run = simulate_pellets(model, load_basis(), load_trajectory(trajectory), frames, rate_hz)
     palate, incisor = model_palate()
-    sim = Similarity(float(TRUE_ROTATION_RAD), np.zeros(2), TRUE_SCALE)
-    sim = Similarity(sim.rotation_rad, incisor - sim.apply(np.zeros(2)), TRUE_SCALE)
+    sim = Similarity(float(TRUE_ROTATION_RAD), np.asarray(incisor, float), TRUE_SCALE)
     rng = np.random.default_rng(seed)
 
     def head(points):
