@@ -116,13 +116,14 @@ integrator:
   newton_tol_force_n: 1.0e-6
   newton_max_iterations: 8
   # Newton matrix kept as a dense inverse below this many unknowns, as the envelope LDL^T
-  # factor of the matrix from there on (vocaltract.physics.envelope). Measured with
-  # `vocaltract bench sim --json` (CPU us per step, dense / envelope, two runs on 2026-12-20,
-  # 2-core machine under load): 6x8 (90 DOF) 83 / 98 and 53 / 64; 12x16 (370) 283 / 334 and
-  # 221 / 200 (a tie within the noise); 24x32 (1502) 10381 / 1245 and 8364 / 1202. Dense
-  # wins at 90, ties at 370, loses by 7-8x at 1502: the threshold sits between 370 and 1502
-  # (geometric mean ~ 750)
-  newton_envelope_min_dof: 750
+  # factor of the matrix from there on (vocaltract.physics.envelope; both in numba loops, no
+  # BLAS/LAPACK threads). Measured with `vocaltract bench sim --json` (us per step, dense /
+  # envelope, 2026-12-21, 2-core machine under load, the scaling table): 6x8 (90 DOF)
+  # 31.7 / 23.2; 12x16 (370) 168 / 88; 24x32 (1502) 11483 / 504. Since the envelope is
+  # assembled in its own numbering (mesh columns first) and its loops vectorise, it wins at
+  # every size: 0 (the dense form stays for the delay-free reference variant, whose
+  # finite-difference matrix is not symmetric)
+  newton_envelope_min_dof: 0
   # Broyden corrections kept with an envelope factor (each costs 4 ndof per solve); once
   # full, the factor is used as it is until the iteration stops contracting and rebuilds it
   newton_max_broyden_updates: 30

@@ -466,13 +466,16 @@ def test_sec2d_trials_on_two_workers_match_one_process(tmp_path):
     # trial runs on another worker's fresh model (which worker runs which trial varies).
     # Amplitudes: relative 1e-5, or the Newton position tolerance for a coordinate the
     # command hardly moves (measured: 1.6 nm on a 69 um amplitude, 1.2e-10 m on a 9.5 um
-    # TD_Y_rel).
+    # TD_Y_rel). Lags: 1e-3 degrees, or the phase that a position error of the Newton
+    # tolerance moves a sinusoid of that amplitude by, tol / amplitude rad (0.004 degrees
+    # measured on the 9.5 um TD_Y_rel with Broyden's second update, within its 0.06).
     newton_tol = model.params["integrator"]["newton_tol_position_m"]
     for a, b in zip(runs[1]["results"], runs[2]["results"]):
         assert a["trial"] == b["trial"]
         for coord, x in a["analysis"]["coordinates"].items():
             y = b["analysis"]["coordinates"][coord]
-            assert y["lag_deg"] == pytest.approx(x["lag_deg"], abs=1e-3), coord
+            phase = np.degrees(newton_tol / x["amplitude_m"])
+            assert y["lag_deg"] == pytest.approx(x["lag_deg"], abs=max(1e-3, phase)), coord
             assert y["amplitude_m"] == pytest.approx(x["amplitude_m"], rel=1e-5,
                                                      abs=newton_tol), coord
 

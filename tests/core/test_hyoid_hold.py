@@ -48,6 +48,7 @@ def test_zero_stiffness_changes_nothing(free):
     Newton matrix, the energy and the BDF residual's trajectory."""
     zero = held(0.0, 0.0)
     kf, kz = free.kernel, zero.kernel
+    natural = np.arange(kf.ndof)
     assert np.all(kf.hyoid_hold == 0.0)
     for q, qd, f in states(free):
         for with_muscles in (False, True):
@@ -55,8 +56,8 @@ def test_zero_stiffness_changes_nothing(free):
             b = motion.forces(kz, q, qd, f, with_muscles, True)
             for x, y in zip(a, b):
                 assert np.array_equal(x, y)
-        assert np.array_equal(linearisation.newton_matrix(kf, q, qd, f, 1e-3),
-                              linearisation.newton_matrix(kz, q, qd, f, 1e-3))
+        assert np.array_equal(linearisation.newton_matrix(kf, q, qd, f, 1e-3, natural),
+                              linearisation.newton_matrix(kz, q, qd, f, 1e-3, natural))
         assert motion.energy(kf, q, qd) == motion.energy(kz, q, qd)
     lam = np.tile(0.95 * free.rest_lengths(), (50, 1))
     ya = free.simulate(lam, 0.05, record_every=10).q
@@ -70,6 +71,7 @@ def test_spring_force_is_minus_the_gradient_of_its_energy(free, hold):
     ``d(-gen)/dQ``, i.e. ``diag(k)`` on q_h."""
     kf, kh = free.kernel, hold.kernel
     h = kh.ih
+    natural = np.arange(kf.ndof)
     eps = np.array([1e-6, 1e-6, 1e-5])
     for q, qd, f in states(free):
         extra = (motion.forces(kh, q, qd, f, True, True)[0]
@@ -85,8 +87,8 @@ def test_spring_force_is_minus_the_gradient_of_its_energy(free, hold):
         assert np.all(extra[:h] == 0.0) and np.all(extra[h + 3:] == 0.0)
         assert np.isclose(motion.energy(kh, q, qd) - motion.energy(kf, q, qd),
                           spring_energy(q, h, kh.g0), rtol=1e-9, atol=1e-12)
-        dk = (linearisation.linearised_matrix(kh, q, qd, f, 0.0, 0.0, 1.0, True)
-              - linearisation.linearised_matrix(kf, q, qd, f, 0.0, 0.0, 1.0, True))
+        dk = (linearisation.linearised_matrix(kh, q, qd, f, 0.0, 0.0, 1.0, True, natural)
+              - linearisation.linearised_matrix(kf, q, qd, f, 0.0, 0.0, 1.0, True, natural))
         jac = np.zeros((3, 3))
         for c in range(3):
             qp = q.copy()

@@ -223,26 +223,39 @@ def test_muscle_model_shapes():
             < muscles.force_velocity(-1.0 * one, one, fv["fast"])[0])
 
 
-def test_envelope_factor_solves_the_newton_matrix():
+@pytest.mark.parametrize("order", ["natural", "columns"])
+def test_envelope_factor_solves_the_newton_matrix(order):
     """The envelope LDL^T factor of the Newton matrix (12 x 16 mesh, a moving, loaded
-    state) solves it as numpy's dense solver does: the envelope of
-    :func:`linearisation.newton_pattern` holds every nonzero of the matrix."""
+    state), in the natural order and column by column, solves it as numpy's dense solver
+    does: the envelope of :func:`linearisation.newton_pattern` holds every nonzero of the
+    renumbered matrix; the column order's envelope is the smaller (12 rows < 16 columns)."""
     from vocaltract.physics import envelope
     m = Model.from_config(12, 16)
     k = m.kernel
     rng = np.random.default_rng(3)
     q = m.rest_configuration() + 1e-4 * rng.standard_normal(k.ndof)
     qd = 1e-2 * rng.standard_normal(k.ndof)
-    s = linearisation.newton_matrix(k, q, qd, np.full(k.n_fibres, 2.0), 2e-3 / 3)
-    first, ptr = envelope.envelope(linearisation.newton_pattern(k), k.ndof)
-    rows, cols = np.nonzero(np.tril(s))
+    natural = np.arange(k.ndof)
+    s = linearisation.newton_matrix(k, q, qd, np.full(k.n_fibres, 2.0), 2e-3 / 3, natural)
+    perm = natural if order == "natural" else linearisation.column_order(k, 16)
+    assert np.array_equal(np.sort(perm), natural)          # a renumbering of every DOF
+    pos = np.empty_like(perm)
+    pos[perm] = natural
+    renumbered = linearisation.newton_matrix(k, q, qd, np.full(k.n_fibres, 2.0), 2e-3 / 3, pos)
+    assert np.allclose(renumbered, s[np.ix_(perm, perm)], rtol=0.0, atol=1e-12 * np.abs(s).max())
+    pattern = linearisation.newton_pattern(k)
+    first, ptr = envelope.envelope(pattern, k.ndof, perm)
+    rows, cols = np.nonzero(np.tril(renumbered))
     assert np.all(cols >= first[rows])                    # nothing outside the envelope
     low, diag = np.zeros(ptr[-1]), np.zeros(k.ndof)
-    assert envelope.factor(s, first, ptr, low, diag)
+    assert envelope.factor(renumbered, first, ptr, low, diag)
     b = rng.standard_normal(k.ndof)
-    x = envelope.solve(first, ptr, low, diag, b)
+    x = envelope.solve(perm, first, ptr, low, diag, b)
     assert np.allclose(x, np.linalg.solve(s, b), rtol=1e-9, atol=1e-12 * np.abs(x).max())
     assert ptr[-1] < 0.2 * k.ndof ** 2                     # and it is sparse
+    if order == "columns":
+        assert ptr[-1] < envelope.envelope(pattern, k.ndof)[1][-1]
+        assert envelope.smallest(pattern, k.ndof, [natural, perm]) is perm
 
 
 def test_envelope_and_dense_newton_matrices_give_the_same_motion():

@@ -112,7 +112,23 @@ def cmd_bench(args) -> int:
 
     result = run_sim_bench(duration=args.duration, scaling_duration=args.scaling_duration,
                            meshes=args.meshes, profile=args.profile)
-    _print_json(result) if args.json else print_sim_bench(result)
+    if args.baseline:
+        from vocaltract.analysis.baseline import compare, print_comparison
+        durations = {0: args.duration}
+        result["baseline"] = compare(
+            args.baseline, [(r, c, durations.get(k, args.scaling_duration))
+                            for k, (r, c) in enumerate(args.meshes)],
+            rounds=args.baseline_rounds)
+    if args.save:
+        result["command"] = " ".join(["vocaltract", *args.argv])
+        Path(args.save).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.save).write_text(json.dumps(result, indent=1) + "\n")
+    if args.json:
+        _print_json(result)
+    else:
+        print_sim_bench(result)
+        if args.baseline:
+            print_comparison(result["baseline"])
     return 0
 
 
@@ -190,6 +206,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scaling-duration", type=float, default=0.2,
                    help="sim: simulated time per mesh and Newton form of the scaling table "
                         "[s] (default 0.2)")
+    p.add_argument("--baseline", metavar="REF", default=None,
+                   help="sim: also time the step of git REF's core (a commit, branch or tag "
+                        "of this checkout) and of this one in alternating child processes, "
+                        "same input, and print the ratios per mesh (the first mesh for "
+                        "--duration, the others for --scaling-duration)")
+    p.add_argument("--save", metavar="FILE.json", default=None,
+                   help="sim: also write the result with this command line to FILE (the "
+                        "README's speed table: docs/results/bench_sim.json)")
+    p.add_argument("--baseline-rounds", type=int, default=2,
+                   help="sim: alternating rounds of --baseline (default 2; best of each)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
 
@@ -204,7 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv                   # the command line, for results that record it
     return args.func(args)
 
 

@@ -87,7 +87,7 @@ def init() -> None:
 
         def on_start(self, ev):
             dispatcher = ev.data["dispatcher"]
-            if self.told or not dispatcher.py_func.__module__.startswith("vocaltract"):
+            if self.told or not (dispatcher.py_func.__module__ or "").startswith("vocaltract"):
                 return
             self.told = True
             print(f"vocaltract: compiling the model kernels once (about {COMPILE_TIME}); "

@@ -22,6 +22,7 @@ from numba import njit
 
 from vocaltract.analysis import reference
 from vocaltract.physics import integrate, kinematics, motion, muscles
+from vocaltract.physics.compiled import compiled
 from vocaltract.physics.model import Model
 
 TONIC_M = 0.003
@@ -208,7 +209,7 @@ def profile_step(model: Model, state, lam, work: dict, reps: int = 2000) -> dict
         "contact": (_contact, (k, q, qd)),
         "residual": (_residual, (k, u, h, gamma, lam, f_known)),
         "Newton solve": (_solve, (nw, res, du)),
-        "Newton matrix": (_matrix, (k, integrate.Newton(*[a.copy() for a in nw]), u, h,
+        "Newton matrix": (_matrix, (k, compiled(integrate.Newton(*[a.copy() for a in nw])), u, h,
                                     gamma, lam, f_known, model.typical)),
     }
     per_call = {}
@@ -296,15 +297,13 @@ def _fe(kern, q, qd, reps):
     accel = qd.copy()
     acc = 0.0
     for _ in range(reps):
-        fn, ma_nodes = motion.tongue_forces(
-            kern, x.ravel(), v.ravel(), b.ravel(),
-            motion.nodal_accelerations(kern, jac, dofs, nd, accel))
-        gen = np.zeros(kern.ndof)
-        ma = np.zeros(kern.ndof)
+        fn = motion.tongue_forces(kern, x.ravel(), v.ravel(), b.ravel(),
+                                  motion.nodal_accelerations(kern, jac, dofs, nd, accel),
+                                  1.0, -1e-3)
+        out = np.zeros(kern.ndof)
         for i in range(kern.n_nodes):
-            kinematics.add_jt(gen, jac[i], dofs[i], nd[i], fn[i, 0], fn[i, 1])
-            kinematics.add_jt(ma, jac[i], dofs[i], nd[i], ma_nodes[2 * i], ma_nodes[2 * i + 1])
-        acc += gen[0] + ma[0]
+            kinematics.add_jt(out, jac, dofs, nd, i, fn[i, 0], fn[i, 1])
+        acc += out[0]
     return acc
 
 

@@ -30,19 +30,16 @@ def equilibrium_and_jacobian(kern, q, a, steps):
     """
     zero = np.zeros(kern.ndof)
     base, _, _ = motion.forces(kern, q, zero, a, True, True)
-    jac = -linearisation.linearised_matrix(kern, q, zero, a, 0.0, 0.0, 1.0, False)
+    jac = -linearisation.linearised_matrix(kern, q, zero, a, 0.0, 0.0, 1.0, False,
+                                          np.arange(kern.ndof))
     x, _, _, pj, pd, pn = kinematics.node_points(kern, q, zero)
     h = steps[0]                                   # a length step (a tongue coordinate)
     stiff = np.zeros((2, 2))
     for i in kern.contact_nodes:
-        fx, fy, _, _, _, _ = contact.node_contact(
-            x[i, 0], x[i, 1], kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
-            kern.contact_width, kern.contact_cutoff)
+        fx, fy, _, _, _, _ = contact.kernel_contact(kern, x[i, 0], x[i, 1])
         for c in range(2):
             px, py = x[i, 0] + (h if c == 0 else 0.0), x[i, 1] + (h if c == 1 else 0.0)
-            gx, gy, _, _, _, _ = contact.node_contact(
-                px, py, kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
-                kern.contact_width, kern.contact_cutoff)
+            gx, gy, _, _, _, _ = contact.kernel_contact(kern, px, py)
             stiff[0, c] = (gx - fx) / h
             stiff[1, c] = (gy - fy) / h
         if stiff[0, 0] == 0.0 and stiff[0, 1] == 0.0 and stiff[1, 0] == 0.0 and \

@@ -337,6 +337,42 @@ def _recording_table() -> str:
                       *(f"| {a} | {b} |" for a, b in rows)])
 
 
+def _speed_table() -> str:
+    """The step's speed and accuracy and its same-run baseline
+    (``docs/results/bench_sim.json`` of ``vocaltract bench sim --profile --baseline REF
+    --save``)."""
+    r = json.loads((_root() / RESULTS_DIR / "bench_sim.json").read_text())
+    lines = [f"`{r['command']}` (2-core machine; its speed drifts 2x within an hour, so the "
+             "ratios to the baseline, measured in the same run, are the figures that "
+             "compare):", "",
+             f"- 6 x 8, {r['duration_s']:g} s: {r['us_per_step']:.1f} us per step, "
+             f"real-time factor {r['real_time_factor']:.0f}, {r['residuals_per_step']:.2f} "
+             f"residual evaluations per step, {r['speedup_vs_reference']:.0f} x scipy's BDF, "
+             f"max node error {1e3 * r['max_node_error_m']:.4f} mm against it."]
+    base = r.get("baseline")
+    if base:
+        lines += ["", f"| mesh | {base['ref']} us/step (CPU) | this (CPU) | ratio |",
+                  "|---|---|---|---|"]
+        for mesh, row in base["meshes"].items():
+            lines.append(f"| {mesh} | {row['baseline_us_per_step']:.1f} "
+                         f"({row['baseline_cpu_us_per_step']:.1f}) | "
+                         f"{row['this_us_per_step']:.1f} ({row['this_cpu_us_per_step']:.1f}) "
+                         f"| {row['ratio_wall']:.2f} ({row['ratio_cpu']:.2f}) |")
+    profiled = [row for row in r["scaling"] if "profile_us" in row]
+    if profiled:
+        from vocaltract.analysis.bench import PROFILE_PARTS
+        lines += ["", "Cost of each part per step (`--profile`; the residual holds the four parts "
+                  "before it and the bones' terms) and of a compiled call's dispatch of the "
+                  "kernel, us:", "",
+                  "| mesh | " + " | ".join(PROFILE_PARTS) + " | kernel dispatch |",
+                  "|---" * (len(PROFILE_PARTS) + 2) + "|"]
+        for row in profiled:
+            lines.append(f"| {row['rows']} x {row['cols']} ({row['newton']}) | "
+                         + " | ".join(f"{row['profile_us'][p]:.1f}" for p in PROFILE_PARTS)
+                         + f" | {row['advance_call_us']['dispatch_us']:.2f} |")
+    return "\n".join(lines)
+
+
 def _corpus_test_table() -> str:
     """The corpus explanation tested (issue 28): each failing claim on the shipped and the
     full-factor corpus (docs/results/ and docs/results/corpus_full/)."""
@@ -361,6 +397,7 @@ SECTIONS: dict[str, Callable[[], str]] = {
     "corpus_test": _corpus_test_table,
     "vowels": _vowels_table,
     "recording": _recording_table,
+    "speed": _speed_table,
 }
 
 

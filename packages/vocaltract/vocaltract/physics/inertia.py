@@ -40,20 +40,21 @@ def project_nodes(kern, w_m, w_k, jac, dofs, nd):
 
 
 @njit(cache=True)
-def add_bone_inertia(kern, q, m):
-    """Add the bones' own inertia to ``m`` (ndof, ndof): the jaw's (A1) as its centre of
-    mass ``m_j J_G^T J_G`` plus ``I_G``, the hyoid's (A2) and the larynx mass."""
+def add_bone_inertia(kern, q, m, pos):
+    """Add the bones' own inertia to ``m`` (ndof, ndof), DOF ``a`` at row and column
+    ``pos[a]``: the jaw's (A1) as its centre of mass ``m_j J_G^T J_G`` plus ``I_G``, the
+    hyoid's (A2) and the larynx mass."""
     j = kern.ij
     _, _, _, jg = kinematics.jaw_com(kern, q, np.zeros(kern.ndof))
     for a in range(2):
         for b in range(2):
-            m[j + a, j + b] += kern.m_jaw * (jg[0, a] * jg[0, b] + jg[1, a] * jg[1, b])
-    m[j + 1, j + 1] += kern.i_jaw_com
+            m[pos[j + a], pos[j + b]] += kern.m_jaw * (jg[0, a] * jg[0, b] + jg[1, a] * jg[1, b])
+    m[pos[j + 1], pos[j + 1]] += kern.i_jaw_com
     h = kern.ih
-    m[h, h] += kern.m_hyoid
-    m[h + 1, h + 1] += kern.m_hyoid
-    m[h + 2, h + 2] += kern.i_hyoid
-    m[kern.il, kern.il] += kern.m_larynx
+    m[pos[h], pos[h]] += kern.m_hyoid
+    m[pos[h + 1], pos[h + 1]] += kern.m_hyoid
+    m[pos[h + 2], pos[h + 2]] += kern.i_hyoid
+    m[pos[kern.il], pos[kern.il]] += kern.m_larynx
 
 
 @njit(cache=True)
@@ -62,5 +63,5 @@ def mass_matrix(kern, q):
     n = kern.ndof
     _, _, _, jac, dofs, nd = kinematics.node_points(kern, q, np.zeros(n))
     m = project_nodes(kern, 1.0, 0.0, jac, dofs, nd)
-    add_bone_inertia(kern, q, m)
+    add_bone_inertia(kern, q, m, np.arange(n))
     return m

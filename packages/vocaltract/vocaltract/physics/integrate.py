@@ -36,10 +36,14 @@ extrapolated linearly.
 
 Newton matrix: with the delay, the analytic ``M + gamma D + gamma^2 K``
 (:func:`linearisation.newton_matrix`); delay-free, a finite-difference Jacobian. It is kept
-across steps, as a dense inverse for small meshes or, from
-``integrator.newton_envelope_min_dof`` unknowns on, as its envelope LDL^T factor
-(:mod:`vocaltract.physics.envelope`, cost ~ linear in the DOF for a fixed mesh aspect), and
-refined by Broyden rank-one updates (stored as vectors with the factor); when the iteration
+across steps, as a dense inverse below ``integrator.newton_envelope_min_dof`` unknowns or
+as its envelope LDL^T factor (:mod:`vocaltract.physics.envelope`, assembled in the
+numbering of the smaller envelope, cost ~ linear in the DOF for a fixed mesh aspect), and
+refined by Broyden's second ("bad") rank-one update, ``H += (du - H dR) dR^T / |dR|^2``,
+which needs no product with ``H^T`` (one solve per iteration instead of two; stored as
+vectors with the factor). Everything is numba loops: no BLAS or LAPACK call (whose thread
+pool would spin on the cores the nodes need), but LAPACK's inverse of the delay-free
+variant's unsymmetric matrix. When the iteration
 stops contracting it is rebuilt at the predictor, and as a last resort a full Newton
 iteration rebuilds it at every iterate. Iteration stops by Hairer & Wanner's rule on the
 estimated remaining error, ``theta / (1 - theta) |du| <= tol``, with the contraction rate
@@ -55,6 +59,8 @@ import numpy as np
 from numba import njit
 
 from vocaltract.physics import envelope, kinematics, linearisation, motion, muscles
+from vocaltract.physics.compiled import Record, compiled
+from vocaltract.physics.envelope import REDUCTIONS, dot
 
 #: Status codes of :func:`bdf_step`.
 OK, NOT_CONVERGED, NON_FINITE = 0, 1, 2
@@ -88,9 +94,10 @@ def residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known):
     else:
         f = u[n:n + m]
     q = h[:n] + gamma * v
-    gen, ma, length, rate, _ = motion.dynamics(kern, q, v, f, v - h[n:2 * n], True, True)
+    res_v, length, rate, _ = motion.dynamics(kern, q, v, f, v - h[n:2 * n], 1.0, -gamma,
+                                             True, True)
     res = np.empty(u.size)
-    res[:n] = ma - gamma * gen
+    res[:n] = res_v
     if not use_delay:
         fd = u[n + m:]
         drive = motion.muscle_drive(kern, lam, length, rate)
@@ -102,26 +109,33 @@ def residual(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known):
 
 #: The Newton matrix kept across steps (arrays, updated in place). Dense: its inverse
 #: ``jinv`` (size, size). Envelope (``jinv`` (0, 0)): the LDL^T factor of the matrix ``S``
-#: (:mod:`vocaltract.physics.envelope`: ``first``, ``ptr``, ``low``, ``diag``) and
+#: renumbered by ``order`` (:mod:`vocaltract.physics.envelope`: ``order``, ``first``,
+#: ``ptr``, ``low``, ``diag``) and
 #: ``count[0]`` Broyden corrections of its inverse, ``H = S^-1 + sum_i a_i b_i^T`` (rows of
 #: ``upd_a``, ``upd_b``). ``eta[0]`` is the contraction factor ``theta / (1 - theta)`` of
 #: the stopping rule, carried from step to step.
-Newton = namedtuple("Newton", ["jinv", "first", "ptr", "low", "diag", "upd_a", "upd_b",
-                               "count", "eta"])
+Newton = namedtuple("Newton", ["jinv", "order", "first", "ptr", "low", "diag", "upd_a",
+                               "upd_b", "count", "eta"])
 
 
-def newton_state(size: int, envelope_pattern=None, max_updates: int = 0) -> Newton:
-    """A :data:`Newton` of ``size`` unknowns: dense, or on the envelope of
-    ``envelope_pattern`` (cliques of coupled unknowns, :func:`envelope.envelope`) with room
-    for ``max_updates`` Broyden corrections."""
+def newton_state(size: int, envelope_pattern=None, max_updates: int = 0,
+                 orders=()) -> Record:
+    """A :data:`Newton` of ``size`` unknowns, as one compiled object
+    (:func:`~vocaltract.physics.compiled.compiled`): dense, or on the envelope of
+    ``envelope_pattern`` (cliques of coupled unknowns, :func:`envelope.envelope`) in the
+    order of smallest envelope among the natural one and ``orders``
+    (:func:`envelope.smallest`), with room for ``max_updates`` Broyden corrections."""
+    none = np.zeros(0, np.int64)
     if envelope_pattern is None:
-        return Newton(np.zeros((size, size)), np.zeros(0, np.int64), np.zeros(0, np.int64),
-                      np.zeros(0), np.zeros(0), np.zeros((0, size)), np.zeros((0, size)),
-                      np.zeros(1, np.int64), np.ones(1))
-    first, ptr = envelope.envelope(envelope_pattern, size)
-    return Newton(np.zeros((0, 0)), first, ptr, np.zeros(ptr[-1]), np.zeros(size),
-                  np.zeros((max_updates, size)), np.zeros((max_updates, size)),
-                  np.zeros(1, np.int64), np.ones(1))
+        return compiled(Newton(
+            np.zeros((size, size)), none, none, none, np.zeros(0), np.zeros(0),
+            np.zeros((0, size)), np.zeros((0, size)), np.zeros(1, np.int64), np.ones(1)))
+    envelope_pattern = list(envelope_pattern)
+    order = envelope.smallest(envelope_pattern, size, [np.arange(size), *orders])
+    first, ptr = envelope.envelope(envelope_pattern, size, order)
+    return compiled(Newton(np.zeros((0, 0)), np.asarray(order, np.int64), first, ptr,
+                           np.zeros(ptr[-1]), np.zeros(size), np.zeros((max_updates, size)),
+                           np.zeros((max_updates, size)), np.zeros(1, np.int64), np.ones(1)))
 
 
 @njit(cache=True)
@@ -148,12 +162,18 @@ def fd_jacobian(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, scale
 def rebuild(kern, nw, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, typical):
     """Build the Newton matrix at ``u`` into ``nw`` (dropping its Broyden corrections):
     analytic (:func:`linearisation.newton_matrix`) when the unknown is ``V`` alone, finite
-    differences for the delay-free variant (always dense: it is not symmetric). A
-    non-finite or (envelope) indefinite matrix leaves NaN, which the step reports."""
+    differences for the delay-free variant (always dense: it is not symmetric). The
+    symmetric matrix is inverted or factored by :mod:`envelope` (numba loops: LAPACK's
+    threads would spin on the cores the nodes need), the unsymmetric one by LAPACK. A
+    non-finite or indefinite (symmetric) matrix leaves NaN, which the step reports."""
     nw.count[0] = 0
     if use_delay:
         n = kern.ndof
-        s = linearisation.newton_matrix(kern, h[:n] + gamma * u, u, f_known[:kern.n_fibres], gamma)
+        pos = np.arange(n)
+        if nw.order.size:                         # assembled in the envelope's numbering
+            pos[nw.order] = np.arange(n)
+        s = linearisation.newton_matrix(kern, h[:n] + gamma * u, u, f_known[:kern.n_fibres],
+                                        gamma, pos)
     else:
         s = fd_jacobian(kern, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, typical)
     dense = nw.jinv.shape[0] > 0
@@ -162,53 +182,67 @@ def rebuild(kern, nw, u, h, gamma, lam, l_del, ld_del, use_delay, f_known, typic
             nw.jinv[:, :] = np.nan
         else:
             nw.diag[:] = np.nan
+    elif dense and use_delay:
+        if not envelope.inverse(s, nw.jinv):
+            nw.jinv[:, :] = np.nan
     elif dense:
         nw.jinv[:, :] = np.linalg.inv(s)
     else:
         envelope.factor(s, nw.first, nw.ptr, nw.low, nw.diag)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=REDUCTIONS)
 def apply_inverse(nw, r, transpose):
     """``H r`` (or ``H^T r``) with the kept inverse Newton matrix ``H`` of ``nw``."""
+    size = r.size
     if nw.jinv.shape[0] > 0:
-        return r @ nw.jinv if transpose else nw.jinv @ r
-    x = envelope.solve(nw.first, nw.ptr, nw.low, nw.diag, r)     # S is symmetric
+        x = np.zeros(size)
+        for i in range(size):
+            row = nw.jinv[i]
+            if transpose:
+                ri = r[i]
+                for k in range(size):
+                    x[k] += ri * row[k]
+            else:
+                x[i] = dot(row, r)
+        return x
+    x = envelope.solve(nw.order, nw.first, nw.ptr, nw.low, nw.diag, r)   # S is symmetric
     for i in range(nw.count[0]):
-        if transpose:
-            x += nw.upd_b[i] * (nw.upd_a[i] @ r)
-        else:
-            x += nw.upd_a[i] * (nw.upd_b[i] @ r)
+        a, b = (nw.upd_b[i], nw.upd_a[i]) if transpose else (nw.upd_a[i], nw.upd_b[i])
+        c = dot(b, r)
+        for k in range(size):
+            x[k] += a[k] * c
     return x
 
 
 @njit(cache=True)
-def broyden_update(nw, du, z, res):
-    """"Good" Broyden rank-one update of the inverse Newton matrix ``H``, in place.
+def broyden_update(nw, du, z, res, dres):
+    """"Bad" (second) Broyden rank-one update of the inverse Newton matrix ``H``, in place.
 
-    After a step ``du = -H res_prev`` that changed the residual to ``res``, with
-    ``z = H res``: makes ``H (res - res_prev) = du`` (Sherman-Morrison form,
-    ``H += (du - H dres) du^T H / (du^T H dres)``), so a kept matrix follows slow changes
-    of the Jacobian. Returns the updated ``H res``. Dense: row-wise loops, no (size, size)
-    temporaries; envelope: the correction is stored (none once ``upd_a`` is full).
+    After a step ``du = -H res_prev`` that changed the residual by ``dres = res -
+    res_prev``, with ``z = H res``: makes ``H dres = du`` with the least change of ``H``
+    in the Frobenius norm (``H += (du - H dres) dres^T / (dres^T dres)``), so a kept
+    matrix follows slow changes of the Jacobian; unlike the "good" update it needs no
+    product with ``H^T`` (one solve fewer per iteration). Returns the updated ``H res``.
+    Dense: row-wise loops, no (size, size) temporaries; envelope: the correction is stored
+    (none once ``upd_a`` is full).
     """
     size = du.size
-    jd = z + du                                   # H dres, since H res_prev = -du
-    denom = du @ jd
+    denom = dot(dres, dres)
     dense = nw.jinv.shape[0] > 0
-    if abs(denom) <= 1e-300 or (not dense and nw.count[0] >= nw.upd_a.shape[0]):
+    if denom <= 1e-300 or (not dense and nw.count[0] >= nw.upd_a.shape[0]):
         return z
-    row = apply_inverse(nw, du, True)             # du^T H
-    a = (du - jd) / denom
+    a = -z / denom                  # (du - H dres) / denom, H dres = z + du (H res_prev = -du)
     if dense:
         for i in range(size):
+            row, ai = nw.jinv[i], a[i]
             for k in range(size):
-                nw.jinv[i, k] += a[i] * row[k]
+                row[k] += ai * dres[k]
     else:
         nw.upd_a[nw.count[0]] = a
-        nw.upd_b[nw.count[0]] = row
+        nw.upd_b[nw.count[0]] = dres
         nw.count[0] += 1
-    return z + a * (row @ res)
+    return z + a * dot(dres, res)
 
 
 @njit(cache=True)
@@ -223,18 +257,21 @@ def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, nw, tol
     iterations, failed Newton attempts].
     """
     n, m = kern.ndof, kern.n_fibres
-    if order == 2:
-        h = (4.0 * y_n - y_nm1) / 3.0
-        gamma = 2.0 * dt / 3.0
-    else:
-        h = y_n.copy()
-        gamma = dt
     size = n if use_delay else n + 2 * m
+    h = np.empty(y_n.size)
+    pred = np.empty(size)
     if order == 2:
-        pred = 2.0 * y_n[n:n + size] - y_nm1[n:n + size]
-        pred[:n] = 4.0 * (y_n[:n] - y_nm1[:n]) / dt - 3.0 * y_nm1[n:2 * n]
+        gamma = 2.0 * dt / 3.0
+        for i in range(y_n.size):
+            h[i] = (4.0 * y_n[i] - y_nm1[i]) / 3.0
+        for i in range(size):
+            pred[i] = 2.0 * y_n[n + i] - y_nm1[n + i]
+        for i in range(n):
+            pred[i] = 4.0 * (y_n[i] - y_nm1[i]) / dt - 3.0 * y_nm1[n + i]
     else:
-        pred = y_n[n:n + size].copy()
+        gamma = dt
+        h[:] = y_n
+        pred[:] = y_n[n:n + size]
     f_known = np.zeros(2 * m)
     if use_delay:
         # eq. (1)-(2) from the delayed lengths: the filter step is linear and known
@@ -251,6 +288,7 @@ def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, nw, tol
     # solution is far from the predictor in a strongly nonlinear region.
     u = pred.copy()
     du = np.zeros(size)
+    res_prev = np.zeros(size)
     converged = False
     for attempt in range(3):
         last = 1e300
@@ -263,12 +301,18 @@ def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, nw, tol
             counters[2] += 1
             z = apply_inverse(nw, res, False)
             if it > 0 and attempt < 2:
-                z = broyden_update(nw, du, z, res)
-            du = -z
-            err = np.max(np.abs(du) / tol)
+                z = broyden_update(nw, du, z, res, res - res_prev)
+            res_prev = res
+            err = 0.0
+            for i in range(size):
+                du[i] = -z[i]
+                e = abs(z[i]) / tol[i]
+                if e > err or e != e:             # a NaN stays
+                    err = e
             if not np.isfinite(err) or (attempt < 2 and err > _MIN_CONTRACTION * last):
                 break
-            u += du
+            for i in range(size):
+                u[i] += du[i]
             # Hairer & Wanner's stopping rule: with the observed contraction rate theta the
             # remaining error is about theta / (1 - theta) times the last update (on the
             # first iteration, with theta of the earlier steps)
@@ -288,12 +332,14 @@ def bdf_step(kern, y_n, y_nm1, order, dt, lam, l_del, ld_del, use_delay, nw, tol
         counters[1] += 1
     nw.eta[0] = eta
     y = np.empty_like(y_n)
-    y[:n] = h[:n] + gamma * u[:n]
+    for i in range(n):
+        y[i] = h[i] + gamma * u[i]
     y[n:n + size] = u
     if use_delay:
         y[2 * n:] = f_known
-    if not np.all(np.isfinite(y)):
-        return y, NON_FINITE
+    for i in range(y.size):
+        if not np.isfinite(y[i]):
+            return y, NON_FINITE
     return y, OK if converged else NOT_CONVERGED
 
 

@@ -10,7 +10,9 @@ their bone (:mod:`vocaltract.physics.kinematics`).
 matrices once into a :class:`Kernel` of arrays and floats (SI units), so that the compiled
 physics (:mod:`~vocaltract.physics.kinematics`, :mod:`~vocaltract.physics.inertia`,
 :mod:`~vocaltract.physics.motion`, :mod:`~vocaltract.physics.linearisation`) runs with no
-Python objects on the hot path.
+Python objects on the hot path. The compiled functions receive it as one compiled object
+(:func:`vocaltract.physics.compiled.compiled`: a structref over the same arrays), whose
+dispatch costs one pointer instead of 57 fields.
 """
 
 from __future__ import annotations
@@ -20,18 +22,28 @@ from collections import namedtuple
 import numpy as np
 
 from vocaltract.errors import ConfigError
-from vocaltract.physics import bones
+from vocaltract.physics import bones, contact
+from vocaltract.physics.compiled import Record, compiled
 from vocaltract.physics.bones import HYOID, JAW, TONGUE
 
+
+#: Up to this many FE rows (2 per node) the tongue's forces are dense products: on the
+#: 2-core test machine (`vocaltract bench sim --profile`, part "FE"; products alone, 2026-12-21)
+#: 1.2-1.5 us dense against 3.5-4.1 us sparse at 96 rows (6 x 8), 27 against 15-16 us at
+#: 384 (12 x 16): the dense rows' SIMD pays while the matrix has fewer than ~9 times its
+#: nonzeros
+DENSE_FE_MAX_ROWS = 160
 
 Kernel = namedtuple("Kernel", [
     # sizes and DOF indices
     "n_nodes", "n_free", "ndof", "n_fibres", "ij", "ih", "il",
     # tongue nodes: attachment code, DOF of x (free nodes), offset r (attached nodes)
     "node_body", "node_dof", "node_r",
-    # FE matrices, dense and in compressed sparse rows on their common pattern
+    # FE matrices, dense, in compressed sparse rows on their common pattern and in 2 x 2
+    # node blocks (node_blocks); which form the residual's products use (fe_dense: the
+    # dense one, for few nodes; else the blocks)
     "x0", "stiffness", "mass", "gravity_load", "fe_rest_load", "beta", "fe_ptr", "fe_col",
-    "fe_k", "fe_m",
+    "fe_k", "fe_m", "fe_bptr", "fe_bcol", "fe_bk", "fe_bm", "fe_dense",
     # jaw: rest condyle, occlusal frame, articular surface, COM offset, mass, I about COM
     "c0", "e_occ", "n_occ", "a1", "a2", "r_com", "m_jaw", "i_jaw_com",
     # hyoid and larynx
@@ -45,11 +57,16 @@ Kernel = namedtuple("Kernel", [
     "rho", "f_max", "k_p", "passive_width", "l_rest", "fv", "c", "mu", "tau", "b_visc",
     # palate segments
     "seg_a", "seg_b", "seg_n", "k_contact", "contact_width", "contact_cutoff", "contact_nodes",
+    # the palate's candidate grid (contact.wall_grid): origin, cell size, cells along x and
+    # y, each cell's segments in compressed rows, cells free of contact; all segments
+    # (outside the grid)
+    "grid_origin", "grid_cell", "grid_shape", "grid_ptr", "grid_seg", "grid_free", "grid_all",
 ])
 
 
-def build_kernel(geometry, params, fe) -> Kernel:
-    """Pack geometry, parameters and FE matrices into the compiled kernel's arrays.
+def build_kernel(geometry, params, fe) -> Record:
+    """Pack geometry, parameters and FE matrices into the compiled kernel's arrays: the
+    :class:`Kernel`'s fields as one compiled object.
 
     Parameters
     ----------
@@ -109,10 +126,14 @@ def build_kernel(geometry, params, fe) -> Kernel:
     fv = np.array([[fvp["fast" if fast else "slow"][k] for k in ("f1", "f2", "f3", "f4", "f5")]
                    for fast in geometry.fibre_fast])
     fe_ptr, fe_col, fe_k, fe_m = sparse_rows(fe.stiffness, fe.mass)
+    fe_bptr, fe_bcol, fe_bk, fe_bm = node_blocks(fe.stiffness, fe.mass)
     wall, seg_n = extended_wall(np.asarray(geometry.palate, float),
                                 np.asarray(geometry.palate_normals, float),
                                 float(params["contact"]["wall_extension_m"]))
-    return Kernel(
+    cutoff = float(params["contact"]["cutoff_m"])
+    grid_origin, grid_shape, grid_ptr, grid_seg, grid_free = contact.wall_grid(
+        wall[:-1], wall[1:], seg_n, cutoff)
+    return compiled(Kernel(
         n_nodes=n_nodes, n_free=n_free, ndof=2 * n_free + 6, n_fibres=len(geometry.fibres),
         ij=ij, ih=ih, il=il,
         node_body=node_body, node_dof=node_dof, node_r=node_r,
@@ -120,6 +141,8 @@ def build_kernel(geometry, params, fe) -> Kernel:
         gravity_load=fe.gravity_load, fe_rest_load=fe.gravity_load + fe.stiffness @ nodes.ravel(),
         beta=float(params["tongue"]["rayleigh_beta_s"]),
         fe_ptr=fe_ptr, fe_col=fe_col, fe_k=fe_k, fe_m=fe_m,
+        fe_bptr=fe_bptr, fe_bcol=fe_bcol, fe_bk=fe_bk, fe_bm=fe_bm,
+        fe_dense=2 * n_nodes <= DENSE_FE_MAX_ROWS,
         c0=c0, e_occ=np.array([np.cos(theta), np.sin(theta)]),
         n_occ=np.array([-np.sin(theta), np.cos(theta)]),
         a1=float(geometry.jaw_a1), a2=float(geometry.jaw_a2), r_com=r_com, m_jaw=m_jaw,
@@ -150,8 +173,11 @@ def build_kernel(geometry, params, fe) -> Kernel:
         k_contact=float(params["contact"]["stiffness_n_per_m"]),
         contact_width=float(params["contact"]["rounding_m"]),
         contact_nodes=boundary_nodes(geometry.rows, geometry.cols),
-        contact_cutoff=float(params["contact"]["cutoff_m"]),
-    )
+        contact_cutoff=cutoff,
+        grid_origin=grid_origin, grid_cell=contact.GRID_CELL_M, grid_shape=grid_shape,
+        grid_ptr=grid_ptr, grid_seg=grid_seg, grid_free=grid_free,
+        grid_all=np.arange(len(seg_n), dtype=np.int64),
+    ))
 
 
 def sparse_rows(stiffness: np.ndarray, mass: np.ndarray):
@@ -164,6 +190,22 @@ def sparse_rows(stiffness: np.ndarray, mass: np.ndarray):
     rows, cols = np.nonzero((stiffness != 0.0) | (mass != 0.0))
     ptr = np.searchsorted(rows, np.arange(stiffness.shape[0] + 1)).astype(np.int64)
     return ptr, cols.astype(np.int64), stiffness[rows, cols].copy(), mass[rows, cols].copy()
+
+
+def node_blocks(stiffness: np.ndarray, mass: np.ndarray):
+    """``K_t`` and ``M_t`` (2N, 2N) as 2 x 2 blocks of node pairs that couple: ``ptr``
+    (N + 1,), ``col`` (blocks,) and the blocks of ``K_t`` and ``M_t`` (blocks, 2, 2); node
+    ``i``'s blocks are ``ptr[i]:ptr[i + 1]``, block ``e`` couples node ``i`` to node
+    ``col[e]``. A product then loads one index per four entries, and the two coordinates'
+    partial sums run side by side."""
+    n = stiffness.shape[0] // 2
+    coupled = ((stiffness != 0.0) | (mass != 0.0)).reshape(n, 2, n, 2).any(axis=(1, 3))
+    rows, cols = np.nonzero(coupled)
+    ptr = np.searchsorted(rows, np.arange(n + 1)).astype(np.int64)
+
+    def blocks(a):
+        return np.ascontiguousarray(a.reshape(n, 2, n, 2).transpose(0, 2, 1, 3)[rows, cols])
+    return ptr, cols.astype(np.int64), blocks(stiffness), blocks(mass)
 
 
 def boundary_nodes(rows: int, cols: int) -> np.ndarray:

@@ -18,10 +18,12 @@ from vocaltract.physics.bones import JAW
 
 
 @njit(cache=True)
-def add_jt(gen, jac, dofs, nd, fx, fy):
-    """``gen[dofs] += J^T f`` for one point force ``(fx, fy)``."""
-    for k in range(nd):
-        gen[dofs[k]] += jac[0, k] * fx + jac[1, k] * fy
+def add_jt(gen, jac, dofs, nd, p, fx, fy):
+    """``gen[dofs] += J^T f`` for one point force ``(fx, fy)`` on point ``p`` of
+    :func:`bones.points_state`'s ``jac``, ``dofs``, ``nd`` (indexed whole, not through
+    per-point views: a view in a hot loop costs reference counting)."""
+    for k in range(nd[p]):
+        gen[dofs[p, k]] += jac[p, 0, k] * fx + jac[p, 1, k] * fy
 
 
 @njit(cache=True)
@@ -74,8 +76,8 @@ def fibre_jacobian(kern, q):
         for k in range(kern.fib_ptr[i], kern.fib_ptr[i + 1] - 1):
             dx, dy = p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1]
             seg = np.sqrt(dx * dx + dy * dy)
-            add_jt(jl[i], jac[k + 1], dofs[k + 1], nd[k + 1], dx / seg, dy / seg)
-            add_jt(jl[i], jac[k], dofs[k], nd[k], -dx / seg, -dy / seg)
+            add_jt(jl[i], jac, dofs, nd, k + 1, dx / seg, dy / seg)
+            add_jt(jl[i], jac, dofs, nd, k, -dx / seg, -dy / seg)
     return jl
 
 

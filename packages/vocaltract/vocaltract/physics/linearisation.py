@@ -36,6 +36,18 @@ def newton_pattern(kern: Kernel) -> list[np.ndarray]:
     return cliques
 
 
+def column_order(kern: Kernel, cols: int) -> np.ndarray:
+    """The unknowns ``Q`` renumbered mesh column by mesh column (new position -> DOF): the
+    free nodes' coordinates ordered by the node's column ``node % cols``, then its row,
+    the bones' DOF last. On a mesh with fewer rows than columns, couplings then reach
+    ~2 rows instead of ~2 columns back, a narrower envelope (:mod:`envelope`)."""
+    free = np.flatnonzero(kern.node_dof >= 0)
+    free = free[np.lexsort((free // cols, free % cols))]
+    dofs = kern.node_dof[free]
+    return np.concatenate([np.stack([dofs, dofs + 1], axis=1).ravel(),
+                           np.arange(kern.ij, kern.ndof)]).astype(np.int64)
+
+
 @njit(cache=True)
 def _scatter_rank(s, jac_rows, dofs, nd, weight):
     """``s += weight * J^T J`` for a (r, nd) block of Jacobian rows on DOF ``dofs``."""
@@ -48,8 +60,20 @@ def _scatter_rank(s, jac_rows, dofs, nd, weight):
 
 
 @njit(cache=True)
-def newton_matrix(kern, q, qd, force_state, gamma):
-    """Approximate Jacobian ``dR/dV`` of the BDF residual: ``M + gamma D + gamma^2 K``.
+def renumbered(dofs, pos):
+    """``pos[dofs]`` for an integer array of DOF indices (any shape)."""
+    out = np.empty_like(dofs)
+    for i in range(dofs.size):
+        out.flat[i] = pos[dofs.flat[i]]
+    return out
+
+
+@njit(cache=True)
+def newton_matrix(kern, q, qd, force_state, gamma, pos):
+    """Approximate Jacobian ``dR/dV`` of the BDF residual: ``M + gamma D + gamma^2 K``,
+    DOF ``a`` in row and column ``pos[a]`` (``np.arange(ndof)``: the natural numbering; an
+    envelope's numbering, :func:`vocaltract.physics.envelope.envelope`, assembles the
+    renumbered matrix directly).
 
     ``D`` and ``K`` are the damping and stiffness of the generalised forces: tongue FE
     (``J^T (beta K_t) J``, ``J^T K_t J``), fibre tensions (``J_l^T (df/dldot) J_l``,
@@ -59,13 +83,14 @@ def newton_matrix(kern, q, qd, force_state, gamma):
     ``M(Q)`` are left out: Newton's iteration converges with this matrix (and rank-one
     updates of it), it only needs to be close.
     """
-    return linearised_matrix(kern, q, qd, force_state, 1.0, gamma, gamma * gamma, True)
+    return linearised_matrix(kern, q, qd, force_state, 1.0, gamma, gamma * gamma, True, pos)
 
 
 @njit(cache=True)
-def linearised_matrix(kern, q, qd, force_state, w_m, w_d, w_k, with_contact):
+def linearised_matrix(kern, q, qd, force_state, w_m, w_d, w_k, with_contact, pos):
     """``w_m M + w_d D + w_k K`` (ndof, ndof), the terms of :func:`newton_matrix` (which
-    says what is left out); ``w_m`` is 0 or 1, palate contact only ``with_contact``.
+    says what is left out), DOF ``a`` at row and column ``pos[a]``; ``w_m`` is 0 or 1,
+    palate contact only ``with_contact``.
 
     The terms left out belong to the bones' columns (the rotation of their point
     Jacobians) and to the contact of a node whose nearest wall point is a vertex of the
@@ -73,24 +98,24 @@ def linearised_matrix(kern, q, qd, force_state, w_m, w_d, w_k, with_contact):
     """
     n, m = kern.ndof, kern.n_fibres
     x, v, _, jac, dofs, nd = kinematics.node_points(kern, q, qd)
+    dofs = renumbered(dofs, pos)
     s = inertia.project_nodes(kern, w_m, w_d * kern.beta + w_k, jac, dofs, nd)
     if w_m != 0.0:
-        inertia.add_bone_inertia(kern, q, s)
+        inertia.add_bone_inertia(kern, q, s, pos)
     for c in range(3):
-        s[kern.ih + c, kern.ih + c] += w_k * kern.hyoid_hold[c]
+        s[pos[kern.ih + c], pos[kern.ih + c]] += w_k * kern.hyoid_hold[c]
     # palate contact
     row = np.zeros((1, 3))
     if with_contact:
         for i in kern.contact_nodes:
-            _, _, _, slope, gx, gy = contact.node_contact(
-                x[i, 0], x[i, 1], kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
-                kern.contact_width, kern.contact_cutoff)
+            _, _, _, slope, gx, gy = contact.kernel_contact(kern, x[i, 0], x[i, 1])
             if slope > 0.0:
                 for k in range(nd[i]):
                     row[0, k] = gx * jac[i, 0, k] + gy * jac[i, 1, k]
                 _scatter_rank(s, row, dofs[i], nd[i], w_k * slope)
     # fibres
     pp, pv, _, pj, pd, pn = kinematics.fibre_points(kern, q, qd)
+    pd = renumbered(pd, pos)                   # jl below is indexed by position too
     length, rate = kinematics.segment_sums(kern, pp, pv)
     vel = rate / kern.l_rest
     fv = kern.fv
@@ -112,8 +137,8 @@ def linearised_matrix(kern, q, qd, force_state, w_m, w_d, w_k, with_contact):
             dx, dy = pp[k + 1, 0] - pp[k, 0], pp[k + 1, 1] - pp[k, 1]
             seg = np.sqrt(dx * dx + dy * dy)
             ux, uy = dx / seg, dy / seg
-            kinematics.add_jt(jl, pj[k + 1], pd[k + 1], pn[k + 1], ux, uy)
-            kinematics.add_jt(jl, pj[k], pd[k], pn[k], -ux, -uy)
+            kinematics.add_jt(jl, pj, pd, pn, k + 1, ux, uy)
+            kinematics.add_jt(jl, pj, pd, pn, k, -ux, -uy)
             # geometric stiffness f (I - u u^T) / L on the relative displacement
             if tension[i] > 0.0:
                 cnt = 0

@@ -142,7 +142,8 @@ class Model:
                          and self.tol.size >= int(integ["newton_envelope_min_dof"]))
         self._newton = integrate.newton_state(
             self.tol.size, linearisation.newton_pattern(k) if self.envelope else None,
-            int(integ["newton_max_broyden_updates"]))
+            int(integ["newton_max_broyden_updates"]),
+            [linearisation.column_order(k, geometry.cols)])
         self._newton_valid = False
         self._counters = np.zeros(4, np.int64)
         self._q_rest = kernel.rest_configuration(k, geometry)

@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from vocaltract.physics import contact, kinematics, muscles
+from vocaltract.physics.envelope import REDUCTIONS, dot
 
 
 @njit(cache=True)
@@ -42,27 +43,40 @@ def nodal_accelerations(kern, jac, dofs, nd, accel):
     return xa
 
 
-@njit(cache=True)
-def tongue_forces(kern, xf, vf, bf, xa):
-    """Tongue nodal forces and inertia from node positions, velocities, ``Jdot Qdot`` and
-    accelerations ``xa`` (2N,) each: ``f_g - K_t (x - x0 + beta v) - M_t (Jdot Qdot)``
-    (N, 2), i.e. weight, elasticity and Rayleigh damping (Appendix, V_t) and the
-    velocity-dependent term (nonzero on attached nodes only), and ``M_t xa`` (2N,); one
-    pass over the sparse rows of K_t and M_t, ``f_g + K_t x0`` precomputed."""
-    fn = np.empty((kern.n_nodes, 2))
-    ma_nodes = np.empty(2 * kern.n_nodes)
-    beta = kern.beta
-    for r in range(2 * kern.n_nodes):
-        f = kern.fe_rest_load[r]
-        acc = 0.0
-        for e in range(kern.fe_ptr[r], kern.fe_ptr[r + 1]):
-            col = kern.fe_col[e]
-            mass = kern.fe_m[e]
-            f -= kern.fe_k[e] * (xf[col] + beta * vf[col]) + mass * bf[col]
-            acc += mass * xa[col]
-        fn[r >> 1, r & 1] = f
-        ma_nodes[r] = acc
-    return fn, ma_nodes
+@njit(cache=True, fastmath=REDUCTIONS)
+def tongue_forces(kern, xf, vf, bf, xa, c_m, c_g):
+    """``c_m M_t xa + c_g (f_g - K_t (x - x0 + beta v) - M_t (Jdot Qdot))`` (N, 2): the
+    tongue's inertia of the node accelerations ``xa`` and its nodal forces (weight,
+    elasticity and Rayleigh damping of the Appendix's V_t, and the velocity-dependent term,
+    nonzero on attached nodes only), weighted, from node positions, velocities and
+    ``Jdot Qdot`` (2N,) each. Written ``c_g (f_g + K_t x0) - c_g K_t (x + beta v) +
+    M_t (c_m xa - c_g Jdot Qdot)``: one pass over K_t and M_t, in 2 x 2 node blocks or, on
+    a small mesh (``fe_dense``), dense rows, with ``f_g + K_t x0`` precomputed."""
+    size = 2 * kern.n_nodes
+    w = np.empty(size)
+    z = np.empty(size)
+    for r in range(size):
+        w[r] = xf[r] + kern.beta * vf[r]
+        z[r] = c_m * xa[r] - c_g * bf[r]
+    out = np.empty((kern.n_nodes, 2))
+    if kern.fe_dense:                      # small mesh: dense rows run in SIMD lanes
+        for r in range(size):
+            out[r >> 1, r & 1] = (c_g * (kern.fe_rest_load[r] - dot(kern.stiffness[r], w))
+                                  + dot(kern.mass[r], z))
+        return out
+    for i in range(kern.n_nodes):          # 2 x 2 blocks: node i's rows, node j's columns
+        fk0 = fk1 = fm0 = fm1 = 0.0
+        for e in range(kern.fe_bptr[i], kern.fe_bptr[i + 1]):
+            j = 2 * kern.fe_bcol[e]
+            w0, w1, z0, z1 = w[j], w[j + 1], z[j], z[j + 1]
+            bk, bm = kern.fe_bk, kern.fe_bm
+            fk0 += bk[e, 0, 0] * w0 + bk[e, 0, 1] * w1
+            fk1 += bk[e, 1, 0] * w0 + bk[e, 1, 1] * w1
+            fm0 += bm[e, 0, 0] * z0 + bm[e, 0, 1] * z1
+            fm1 += bm[e, 1, 0] * z0 + bm[e, 1, 1] * z1
+        out[i, 0] = c_g * (kern.fe_rest_load[2 * i] - fk0) + fm0
+        out[i, 1] = c_g * (kern.fe_rest_load[2 * i + 1] - fk1) + fm1
+    return out
 
 
 @njit(cache=True)
@@ -70,9 +84,7 @@ def contact_nodal(kern, x, fc):
     """Palate contact forces (N) of the nodes that can touch (``contact_nodes``) into
     ``fc`` (N, 2), from the node positions ``x`` (N, 2)."""
     for i in kern.contact_nodes:
-        fx, fy, _, _, _, _ = contact.node_contact(
-            x[i, 0], x[i, 1], kern.seg_a, kern.seg_b, kern.seg_n, kern.k_contact,
-            kern.contact_width, kern.contact_cutoff)
+        fx, fy, _, _, _, _ = contact.kernel_contact(kern, x[i, 0], x[i, 1])
         fc[i, 0] = fx
         fc[i, 1] = fy
 
@@ -86,8 +98,8 @@ def apply_tensions(kern, p, jac, dofs, nd, tension, gen):
             dx, dy = p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1]
             seg = np.sqrt(dx * dx + dy * dy)
             ux, uy = f * dx / seg, f * dy / seg
-            kinematics.add_jt(gen, jac[k], dofs[k], nd[k], ux, uy)    # pulls k towards k + 1
-            kinematics.add_jt(gen, jac[k + 1], dofs[k + 1], nd[k + 1], -ux, -uy)
+            kinematics.add_jt(gen, jac, dofs, nd, k, ux, uy)        # pulls k towards k + 1
+            kinematics.add_jt(gen, jac, dofs, nd, k + 1, -ux, -uy)
 
 
 @njit(cache=True)
@@ -98,38 +110,36 @@ def hyoid_displacement(kern, q):
 
 
 @njit(cache=True)
-def hyoid_hold_forces(kern, q, gen):
-    """Add the holding spring's ``-k (q_h - [G0, 0])`` to the hyoid's entries of ``gen``
-    (ndof,): ``-dV/dq_h`` of ``V = 0.5 sum k_i dq_i^2`` (``hyoid_hold``; 0 leaves the hyoid
-    free, as in the paper)."""
+def hyoid_hold_forces(kern, q, gen, weight):
+    """Add ``weight`` times the holding spring's ``-k (q_h - [G0, 0])`` to the hyoid's
+    entries of ``gen`` (ndof,): ``-dV/dq_h`` of ``V = 0.5 sum k_i dq_i^2`` (``hyoid_hold``;
+    0 leaves the hyoid free, as in the paper)."""
     dq = hyoid_displacement(kern, q)
     for c in range(3):
-        gen[kern.ih + c] -= kern.hyoid_hold[c] * dq[c]
+        gen[kern.ih + c] -= weight * kern.hyoid_hold[c] * dq[c]
 
 
 @njit(cache=True)
-def dynamics(kern, q, qd, force_state, accel, with_muscles, with_contact):
-    """Everything of eq. (A7) at ``(Q, Qdot)`` in one pass.
-
-    Returns ``gen`` (ndof,): all generalised forces (gravity, tongue elasticity and damping,
-    contact, fibre tensions from the filtered forces ``force_state`` and the fibre viscosity
-    ``b_visc ldot``) minus the
-    velocity-dependent term ``C(Q, Qdot) Qdot``; ``M(Q) accel`` (ndof,) for a given
-    ``accel`` (ndof,); the fibre lengths and rates (n_fibres,); the nodal contact forces
-    (N, 2).
+def dynamics(kern, q, qd, force_state, accel, c_m, c_g, with_muscles, with_contact):
+    """Everything of eq. (A7) at ``(Q, Qdot)`` in one pass, weighted:
+    ``c_m M(Q) accel + c_g gen`` (ndof,) for a given ``accel`` (ndof,), where ``gen`` holds
+    all generalised forces (gravity, tongue elasticity and damping, contact, fibre tensions
+    from the filtered forces ``force_state`` and the fibre viscosity ``b_visc ldot``) minus
+    the velocity-dependent term ``C(Q, Qdot) Qdot`` (the BDF residual takes ``c_m = 1``,
+    ``c_g = -gamma``); also the fibre lengths and rates (n_fibres,) and the nodal contact
+    forces (N, 2).
     """
     x, v, b, jac, dofs, nd = kinematics.node_points(kern, q, qd)
     n_nodes = kern.n_nodes
-    fn, ma_nodes = tongue_forces(kern, x.ravel(), v.ravel(), b.ravel(),
-                                 nodal_accelerations(kern, jac, dofs, nd, accel))
+    fn = tongue_forces(kern, x.ravel(), v.ravel(), b.ravel(),
+                       nodal_accelerations(kern, jac, dofs, nd, accel), c_m, c_g)
     fc = np.zeros((n_nodes, 2))
     if with_contact:
         contact_nodal(kern, x, fc)
-    gen = np.zeros(kern.ndof)
-    ma = np.zeros(kern.ndof)
+    out = np.zeros(kern.ndof)
     for i in range(n_nodes):
-        kinematics.add_jt(gen, jac[i], dofs[i], nd[i], fn[i, 0] + fc[i, 0], fn[i, 1] + fc[i, 1])
-        kinematics.add_jt(ma, jac[i], dofs[i], nd[i], ma_nodes[2 * i], ma_nodes[2 * i + 1])
+        kinematics.add_jt(out, jac, dofs, nd, i, fn[i, 0] + c_g * fc[i, 0],
+                          fn[i, 1] + c_g * fc[i, 1])
     # jaw: weight at the centre of mass, m_j J_G^T (Jdot qdot), inertia (A1)
     j = kern.ij
     pp, pv, pb, pj, pd, pn = kinematics.fibre_points(kern, q, qd)
@@ -139,47 +149,49 @@ def dynamics(kern, q, qd, force_state, accel, with_muscles, with_contact):
     agx = jg[0, 0] * accel[j] + jg[0, 1] * accel[j + 1]
     agy = jg[1, 0] * accel[j] + jg[1, 1] * accel[j + 1]
     for c in range(2):
-        gen[j + c] += jg[0, c] * fjx + jg[1, c] * fjy
-        ma[j + c] += kern.m_jaw * (jg[0, c] * agx + jg[1, c] * agy)
-    ma[j + 1] += kern.i_jaw_com * accel[j + 1]
+        out[j + c] += (c_g * (jg[0, c] * fjx + jg[1, c] * fjy)
+                       + c_m * kern.m_jaw * (jg[0, c] * agx + jg[1, c] * agy))
+    out[j + 1] += c_m * kern.i_jaw_com * accel[j + 1]
     h = kern.ih
-    gen[h + 1] -= kern.m_hyoid * kern.gravity
-    hyoid_hold_forces(kern, q, gen)
-    gen[kern.il] -= kern.m_larynx * kern.gravity
-    ma[h] += kern.m_hyoid * accel[h]
-    ma[h + 1] += kern.m_hyoid * accel[h + 1]
-    ma[h + 2] += kern.i_hyoid * accel[h + 2]
-    ma[kern.il] += kern.m_larynx * accel[kern.il]
+    out[h + 1] -= c_g * kern.m_hyoid * kern.gravity
+    hyoid_hold_forces(kern, q, out, c_g)
+    out[kern.il] -= c_g * kern.m_larynx * kern.gravity
+    out[h] += c_m * kern.m_hyoid * accel[h]
+    out[h + 1] += c_m * kern.m_hyoid * accel[h + 1]
+    out[h + 2] += c_m * kern.i_hyoid * accel[h + 2]
+    out[kern.il] += c_m * kern.m_larynx * accel[kern.il]
     # muscles
     length, rate = kinematics.segment_sums(kern, pp, pv)
     if with_muscles:
         tension = muscles.fibre_tension(force_state, length, rate, kern.l_rest, kern.fv,
-                                        kern.k_p, kern.passive_width) + kern.b_visc * rate
-        apply_tensions(kern, pp, pj, pd, pn, tension, gen)
-    return gen, ma, length, rate, fc
+                                        kern.k_p, kern.passive_width)
+        for i in range(kern.n_fibres):
+            tension[i] = c_g * (tension[i] + kern.b_visc[i] * rate[i])
+        apply_tensions(kern, pp, pj, pd, pn, tension, out)
+    return out, length, rate, fc
 
 
 @njit(cache=True)
 def mass_times(kern, q, a):
     """``M(Q) a`` of eq. (A5) for a generalised acceleration or velocity ``a`` (ndof,)."""
-    _, ma, _, _, _ = dynamics(kern, q, np.zeros(kern.ndof), np.zeros(kern.n_fibres), a,
-                              False, False)
+    ma, _, _, _ = dynamics(kern, q, np.zeros(kern.ndof), np.zeros(kern.n_fibres), a, 1.0,
+                           0.0, False, False)
     return ma
 
 
 @njit(cache=True)
 def passive_forces(kern, q, qd, with_contact):
     """Generalised forces without muscles (ndof,) and the nodal contact forces (N, 2), N."""
-    gen, _, _, _, fc = dynamics(kern, q, qd, np.zeros(kern.n_fibres), np.zeros(kern.ndof),
-                                False, with_contact)
+    gen, _, _, fc = dynamics(kern, q, qd, np.zeros(kern.n_fibres), np.zeros(kern.ndof),
+                             0.0, 1.0, False, with_contact)
     return gen, fc
 
 
 @njit(cache=True)
 def forces(kern, q, qd, force_state, with_muscles, with_contact):
     """All generalised forces (ndof,) except inertia, plus ``l`` and ``ldot`` (n_fibres,)."""
-    gen, _, length, rate, _ = dynamics(kern, q, qd, force_state, np.zeros(kern.ndof),
-                                       with_muscles, with_contact)
+    gen, length, rate, _ = dynamics(kern, q, qd, force_state, np.zeros(kern.ndof), 0.0,
+                                    1.0, with_muscles, with_contact)
     return gen, length, rate
 
 

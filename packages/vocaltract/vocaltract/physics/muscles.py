@@ -51,15 +51,35 @@ def active_force(act, rho, c, f_max):
     return np.minimum(rho * (np.exp(np.minimum(c * act, _MAX_EXPONENT)) - 1.0), f_max)
 
 
+#: Beyond this |x / width| the rounding term of :func:`softplus` is below half an ulp of the
+#: result: ``log1p(exp(-36)) = 2.3e-16 < ulp(36) / 2``, and ``log1p(e) = e`` for smaller ``e``.
+_EXACT_Z = 36.0
+
+
 @njit(cache=True)
-def smooth_plus(x, width):
-    """``[x]^+`` rounded over ``width``: ``width log(1 + exp(x / width))``, overflow-safe.
+def softplus(x, width):
+    """``[x]^+`` rounded over ``width`` for one number: ``width log(1 + exp(x / width))``,
+    overflow-safe: ``width (max(z, 0) + log1p(exp(-|z|)))``, ``z = x / width``, with one
+    transcendental call, or none, where ``|z| > 36`` (the same to within an ulp).
 
     Differs from ``max(x, 0)`` by at most ``width log 2`` (at x = 0). Used where a kink
     would stall the Newton iteration of the implicit step (force-velocity clip at zero).
     """
     z = x / width
-    return width * (np.maximum(z, 0.0) + np.log1p(np.exp(-np.abs(z))))
+    if z > _EXACT_Z:
+        return width * z
+    if z < -_EXACT_Z:
+        return width * np.exp(z)              # log1p(e) == e for e < 2.3e-16
+    return width * (max(z, 0.0) + np.log1p(np.exp(-abs(z))))
+
+
+@njit(cache=True)
+def smooth_plus(x, width):
+    """:func:`softplus` element-wise over an array ``x``."""
+    out = np.empty_like(x)
+    for i in range(x.size):
+        out.flat[i] = softplus(x.flat[i], width)
+    return out
 
 
 @njit(cache=True)
@@ -87,10 +107,17 @@ def passive_stiffness(l, l_rest, k_p, width):
 
 @njit(cache=True)
 def fibre_tension(force_state, l, ldot, l_rest, fv, k_p, width):
-    """Total tension (N): filtered active force times fv, plus the passive tension
-    (:func:`passive_force`, rounded over ``width`` m)."""
-    return (np.maximum(force_state, 0.0) * force_velocity(ldot, l_rest, fv)
-            + passive_force(l, l_rest, k_p, width))
+    """Total tension (N): filtered active force times fv (:func:`force_velocity`), plus the
+    passive tension (:func:`passive_force`, rounded over ``width`` m); one pass, no
+    temporaries (the same arithmetic as those functions, element by element)."""
+    out = np.empty(l.size)
+    for i in range(l.size):
+        v = ldot[i] / l_rest[i]
+        factor = softplus(fv[i, 0] + fv[i, 1] * np.arctan(fv[i, 2] + fv[i, 3] * v)
+                          + fv[i, 4] * v, FV_ROUNDING)
+        out[i] = (np.maximum(force_state[i], 0.0) * factor
+                  + k_p[i] * softplus(l[i] - l_rest[i], width))
+    return out
 
 
 @njit(cache=True)
