@@ -36,6 +36,7 @@ setup(
             f'run_dynamics_experiment = {PACKAGE}.run_experiment:main',
             f'bringup = {PACKAGE}.bringup:main',
             f'bench_pipeline = {PACKAGE}.bench_pipeline:main',
+            f'bench_flood = {PACKAGE}.bench_flood:main',
             f'fitter = {PACKAGE}.fitter:main',
             f'fit_to_lambda = {PACKAGE}.fit_bridge:main',
             f'acoustics = {PACKAGE}.acoustics:main',
