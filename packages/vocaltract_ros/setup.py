@@ -17,7 +17,7 @@ setup(
         ('share/ament_index/resource_index/packages', [f'resource/{PACKAGE}']),
         (f'share/{PACKAGE}', ['package.xml']),
         (f'share/{PACKAGE}/launch', ['launch/vocaltract.launch.py']),
-        (f'share/{PACKAGE}/config', PARAMETER_FILES),
+        (f'share/{PACKAGE}/config', PARAMETER_FILES + ['config/fastdds_profiles.xml']),
         (f'share/{PACKAGE}/trajectories', sorted(glob('config/trajectories/*.yaml'))),
     ],
     install_requires=['setuptools'],

@@ -124,7 +124,7 @@ def test_the_install_carries_config_and_data_as_files(installed):
     assert (ROOT / 'LICENSE').read_text().split()[:3] == ['Apache', 'License', 'Version']
     share = install / 'vocaltract_ros' / 'share' / 'vocaltract_ros'
     for rel in ('config/simulator.yaml', 'config/recorder.yaml', 'config/acoustics.yaml',
-                'trajectories/vowels.yaml'):
+                'config/fastdds_profiles.xml', 'trajectories/vowels.yaml'):
         assert (share / rel).is_file() and not (share / rel).is_symlink(), rel
     where = subprocess.run([sys.executable, '-c', 'import vocaltract.paths as p, '
                             'vocaltract_ros.share as s; print(p.DATA_DIR); print(s.config_dir())'],

@@ -3,10 +3,12 @@
 An executable that cannot start or run prints one line on stderr, ``<name>: error: <cause>``
 (:func:`report_failure`), and exits 1: a missing or malformed data or parameter file, a
 parameter the node refuses, an unwritable bag folder. The line names the file or parameter
-and, where there is one, what to do about it.
+and, where there is one, what to do about it. :func:`init` first points Fast DDS at the
+package's profile (:func:`use_dds_profile`).
 """
 
 import gc
+import os
 import sys
 import threading
 import time
@@ -20,6 +22,10 @@ from rclpy.task import Future
 from vocaltract.errors import VocalTractError
 
 
+#: The Fast DDS profile of the nodes (in share/vocaltract_ros/config) and the variables that
+#: name a profile file (Fast DDS 2.x reads the first, 3.x the second).
+DDS_PROFILE_FILE = 'fastdds_profiles.xml'
+DDS_PROFILE_VARIABLES = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 #: Longest wait of one EventsExecutor turn in :func:`spin_node` [s].
 EVENTS_SPIN_TIMEOUT_S = 0.2
 #: How long an EventsExecutor error waits for a signal's shutdown to follow [s].
@@ -33,9 +39,29 @@ def report_failure(err, program=None) -> int:
     return 1
 
 
+def use_dds_profile() -> None:
+    """Point Fast DDS at the package's profile (``config/fastdds_profiles.xml``, installed in
+    ``share/vocaltract_ros/config``: reliable writers send heartbeats every 50 ms instead of
+    3 s, so a sample lost on the way is resent within about that) unless
+    ``FASTRTPS_DEFAULT_PROFILES_FILE`` or ``FASTDDS_DEFAULT_PROFILES_FILE`` is set already or
+    the package's share folder is not found. Must run before the process's first rclpy
+    context (Fast DDS reads the file once); child processes inherit it."""
+    if any(name in os.environ for name in DDS_PROFILE_VARIABLES):
+        return
+    try:
+        from vocaltract_ros.share import config_dir
+        profile = config_dir() / DDS_PROFILE_FILE
+    except VocalTractError:
+        return
+    if profile.is_file():
+        os.environ[DDS_PROFILE_VARIABLES[0]] = str(profile)
+
+
 def init(args=None, **kwargs) -> None:
-    """``rclpy.init``, with a malformed ``--ros-args`` or parameter file reported as a
-    :class:`VocalTractError` naming it (rclpy's own error is a bare RCLError)."""
+    """``rclpy.init`` (after :func:`use_dds_profile`), with a malformed ``--ros-args`` or
+    parameter file reported as a :class:`VocalTractError` naming it (rclpy's own error is a
+    bare RCLError)."""
+    use_dds_profile()
     try:
         rclpy.init(args=args, **kwargs)
     except (RuntimeError, ValueError) as err:   # _rclpy.RCLError is a RuntimeError

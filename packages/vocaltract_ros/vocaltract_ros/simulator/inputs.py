@@ -7,14 +7,21 @@ input runs under the lock it was given (a ``threading.Condition``, the loop's).
 """
 
 import bisect
+import struct
 import time
 
 import numpy as np
+from rclpy.serialization import deserialize_message, serialize_message
 from vocaltract.control.commands import ALL_COMMANDS
 from vocaltract.physics.model import LAMBDA_MAX_RATIO, LAMBDA_SATURATED_RATIO
+from vocaltract_msgs.msg import Commands
 
 #: Largest |command| accepted [SD].
 MAX_COMMAND_SD = 6.0
+#: frame_ids with which :class:`CommandsDecoder` checks its reading of the CDR layout
+#: against rclpy's deserialisation at start (every alignment of the string's end).
+DECODER_CHECK_FRAME_IDS = ('', 'a', 'ab', 'abc', 'abcd', 'abcde', 'abcdef', 'abcdefg',
+                           'abcdefgh', 'vocaltract')
 #: Input sources (``input_source``, diagnostics).
 SOURCE_START, SOURCE_COMMANDS, SOURCE_LAMBDA = 'start_configuration', 'commands', 'lambda'
 
@@ -34,6 +41,87 @@ def outside_bounds(lam, names, rest_lengths, lambda_range):
     return (f'{names[i]} = {lam[i]:.6g} m is outside [{low[i]:.6g}, {high[i]:.6g}] m '
             f'({LAMBDA_SATURATED_RATIO:g} x its rest length {rest_lengths[i]:.6g} m minus its '
             f'saturating activation, {LAMBDA_MAX_RATIO:g} x its rest length)')
+
+
+class CommandsDecoder:
+    """The stamps and values of serialised vocaltract_msgs/Commands messages (the bytes of a
+    raw subscription), many at a time.
+
+    A Commands message is a std_msgs/Header (int32 sec, uint32 nanosec, string frame_id)
+    then seven float64 in the order of ``ALL_COMMANDS``; in CDR (little- or big-endian,
+    after a 4-byte encapsulation header) the floats start at the first multiple of 8 (counted
+    from the end of the encapsulation) after the frame_id. Reading them with ``struct`` takes
+    0.4 us a message, rclpy's ``deserialize_message`` 9 us (measured here): under a flood of
+    20 kHz that is 1 % against 19 % of a core, under the interpreter lock that the
+    simulation thread needs. At start the reading is checked against
+    ``deserialize_message`` (:data:`DECODER_CHECK_FRAME_IDS`); if they ever differ (another
+    middleware's encoding), every message is deserialised by rclpy instead.
+    """
+
+    def __init__(self):
+        self.fast = True
+        self.fast = all(self._agrees(frame_id, k) for k, frame_id in
+                        enumerate(DECODER_CHECK_FRAME_IDS))
+
+    def _agrees(self, frame_id, k):
+        msg = Commands(**{name: 0.25 * (k + 1) + i for i, name in enumerate(ALL_COMMANDS)})
+        msg.header.frame_id = frame_id
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 1000 + k, 999_999_000 + k
+        stamps, values, decoded = self.decode([serialize_message(msg)])
+        expected = [getattr(msg, name) for name in ALL_COMMANDS]
+        return bool(decoded[0] and
+                    stamps[0] == (1000 + k) * 1_000_000_000 + 999_999_000 + k and
+                    np.array_equal(values[0], expected))
+
+    def decode(self, batch):
+        """(stamps [ns] (n,) int64, values (n, 7) float, decoded (n,) bool) of the serialised
+        messages of ``batch``; a message that cannot be decoded (too short, unreadable) has
+        ``decoded`` False and NaN values."""
+        n = len(batch)
+        stamps = np.zeros(n, np.int64)
+        values = np.full((n, len(ALL_COMMANDS)), np.nan)
+        decoded = np.zeros(n, bool)
+        for i, data in enumerate(batch):
+            try:
+                if self.fast and len(data) >= 16 and data[1] in (0, 1):
+                    order = '<' if data[1] == 1 else '>'
+                    sec, nanosec, length = struct.unpack_from(order + 'iII', data, 4)
+                    at = 4 + ((12 + length + 7) & ~7)
+                    values[i] = struct.unpack_from(order + '7d', data, at)
+                else:
+                    msg = deserialize_message(data, Commands)
+                    sec, nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+                    values[i] = [getattr(msg, name) for name in ALL_COMMANDS]
+                stamps[i] = sec * 1_000_000_000 + nanosec
+                decoded[i] = True
+            except (struct.error, RuntimeError, ValueError, OverflowError):
+                values[i] = np.nan   # too short or unreadable: rejected
+        return stamps, values, decoded
+
+
+def commands_problem(a):
+    """Why the amplitudes ``a`` (7,) of a Commands message are refused, or ''."""
+    bad = [f'{name} = {value}' for name, value in zip(ALL_COMMANDS, a)
+           if not np.isfinite(value)]
+    if bad:
+        return f'not finite: {", ".join(bad)}'
+    bad = [f'{name} = {value:g}' for name, value in zip(ALL_COMMANDS[:-1], a[:-1])
+           if abs(value) > MAX_COMMAND_SD]
+    if bad:
+        return f'{", ".join(bad)} SD outside [-{MAX_COMMAND_SD:g}, {MAX_COMMAND_SD:g}] SD'
+    if not 0.0 <= a[-1] <= 1.0:
+        return f'cocontraction = {a[-1]:g} outside [0, 1]'
+    return ''
+
+
+def commands_accepted(values):
+    """Which rows of ``values`` (n, 7) are acceptable Commands amplitudes (n,) bool: every
+    value finite, the six commands within +-MAX_COMMAND_SD, cocontraction in [0, 1] (the
+    rule of :func:`commands_problem`, at numpy speed)."""
+    values = np.asarray(values, float)
+    return (np.isfinite(values).all(axis=1)
+            & (np.abs(values[:, :-1]) <= MAX_COMMAND_SD).all(axis=1)
+            & (values[:, -1] >= 0.0) & (values[:, -1] <= 1.0))
 
 
 class Inputs:
@@ -101,25 +189,11 @@ class Inputs:
             raise Rejected(why)
         return lam
 
-    def commands_lambda_of(self, msg, basis_problem=''):
-        """The lambda of a Commands message through the basis (clipped into the accepted
-        range: outside it a static fibre's force is the same as on its edge at every length
-        from 0.5 to 2 rest lengths); raises :class:`Rejected`."""
-        if self.basis is None:
-            raise Rejected(f'no command basis: {basis_problem}')
-        a = np.array([getattr(msg, name) for name in ALL_COMMANDS], float)
-        bad = [f'{name} = {value}' for name, value in zip(ALL_COMMANDS, a)
-               if not np.isfinite(value)]
-        if bad:
-            raise Rejected(f'not finite: {", ".join(bad)}')
-        bad = [f'{name} = {value:g}' for name, value in zip(ALL_COMMANDS[:-1], a[:-1])
-               if abs(value) > MAX_COMMAND_SD]
-        if bad:
-            raise Rejected(f'{", ".join(bad)} SD outside [-{MAX_COMMAND_SD:g}, '
-                           f'{MAX_COMMAND_SD:g}] SD')
-        if not 0.0 <= a[-1] <= 1.0:
-            raise Rejected(f'cocontraction = {a[-1]:g} outside [0, 1]')
-        return self.basis.to_lambda(a, self.lambda_range)
+    def commands_lambdas(self, values):
+        """The lambdas (..., n_fibres) m of accepted Commands amplitudes ``values`` (..., 7)
+        through the basis, clipped into the accepted range (outside it a static fibre's
+        force is the same as on its edge at every length from 0.5 to 2 rest lengths)."""
+        return self.basis.to_lambda(values, self.lambda_range)
 
     # -- the held input (under the lock) ------------------------------------------------
 

@@ -13,6 +13,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
@@ -23,7 +24,9 @@ from vocaltract.physics.model import BONE_DOFS, Model
 from vocaltract_msgs.msg import ArticulatorState, Commands, Lambda, MeshState, MuscleState
 from vocaltract_msgs.srv import ResetToState
 from vocaltract_ros import topics
-from vocaltract_ros.simulator.inputs import Inputs, outside_bounds, Rejected
+from vocaltract_ros.simulator.inputs import (commands_accepted, commands_problem,
+                                             CommandsDecoder, Inputs, outside_bounds,
+                                             Rejected)
 from vocaltract_ros.simulator.loop import SimulationLoop
 from vocaltract_ros.simulator.messages import (MarkerBuilder, MessageLayoutError,
                                                StateMessages, diagnostic_status)
@@ -34,9 +37,19 @@ START_CONFIGURATIONS = ('rest', 'neutral')
 COMMAND_TIMINGS = ('arrival', 'stamp')
 #: Longest ``command_wait_s`` [s].
 MAX_COMMAND_WAIT_S = 60.0
-#: History depth of the commands subscription [messages]: a commander publishing ahead
-#: sends up to lead x rate samples at once.
-COMMANDS_QOS_DEPTH = 1000
+#: QoS of the commands subscription: reliable, keep all. A commander publishing ahead sends
+#: up to lead x rate samples at once, and a flood is taken whole: every message is
+#: validated and counted (with keep last 1000, 11,136 of the 50,000 messages of a 10 kHz
+#: flood reached the node, bench_flood).
+COMMANDS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                          reliability=ReliabilityPolicy.RELIABLE)
+#: The commands callback takes at most this many waiting messages at once [messages].
+COMMANDS_BATCH_MAX = 10_000
+#: After a commands callback that found more than one message waiting (a burst or a
+#: flood), the node's executor thread sleeps until this long after the callback started
+#: [s, wall]: a flood then costs one executor wake-up (about 0.1 ms of Python under the
+#: interpreter lock) per hold-off, not one per message.
+COMMANDS_HOLD_OFF_S = 0.002
 #: Default raw-lambda override time-out [s of wall time] and its largest value.
 DEFAULT_LAMBDA_TIMEOUT_S = 0.5
 MAX_LAMBDA_TIMEOUT_S = 3600.0
@@ -167,8 +180,10 @@ class Simulator(Node):
                                                       QOS_DEPTH)
         self._sub_lambda = self.create_subscription(Lambda, topics.LAMBDA, self._on_lambda,
                                                     QOS_DEPTH)
+        self._decoder = CommandsDecoder()
         self._sub_commands = self.create_subscription(Commands, topics.COMMANDS,
-                                                      self._on_commands, COMMANDS_QOS_DEPTH)
+                                                      self._on_commands, COMMANDS_QOS,
+                                                      raw=True)
         self._srv_reset = self.create_service(Trigger, '~/reset', self._on_reset)
         self._srv_reset_to = self.create_service(ResetToState, '~/reset_to_state',
                                                  self._on_reset_to_state)
@@ -350,8 +365,8 @@ class Simulator(Node):
 
     # -- inputs (executor threads) --------------------------------------------------------
 
-    def _rejected(self, what, why):
-        self._loop.count(f'{what}_rejected')
+    def _rejected(self, what, why, count=1):
+        self._loop.count(f'{what}_rejected', count)
         self.get_logger().warning(f'{what} message rejected ({why}); the previous input '
                                   f'stays in force', throttle_duration_sec=WARN_THROTTLE_S)
 
@@ -365,16 +380,58 @@ class Simulator(Node):
             self._inputs.hold_lambda(lam)
         self._loop.count('lambda_accepted')
 
-    def _on_commands(self, msg):
-        try:
-            lam = self._inputs.commands_lambda_of(msg, self._basis_problem)
-        except Rejected as why:
-            self._rejected('commands', why)
+    def _on_commands(self, data):
+        """Commands (raw subscription): this message and every one waiting behind it, at
+        most COMMANDS_BATCH_MAX, decoded (CommandsDecoder) and validated together; with
+        command_timing arrival only the last accepted one is mapped to lambda and held (the
+        zero-order hold keeps only it), with stamp each accepted one is queued."""
+        start = time.monotonic()
+        batch = [data]
+        subscription = self._sub_commands
+        with subscription.handle:
+            take = subscription.handle.take_message
+            while len(batch) < COMMANDS_BATCH_MAX:
+                taken = take(Commands, True)
+                if taken is None:
+                    break
+                batch.append(taken[0])
+        self._take_commands(batch)
+        if len(batch) > 1:
+            pause = start + COMMANDS_HOLD_OFF_S - time.monotonic()
+            if pause > 0.0:
+                time.sleep(pause)
+
+    def _take_commands(self, batch):
+        """Validate, count and hold (or queue) the serialised Commands messages ``batch``."""
+        stamps, values, decoded = self._decoder.decode(batch)
+        ok = decoded & commands_accepted(values) if self._basis is not None else \
+            np.zeros(len(batch), bool)
+        accepted = int(np.count_nonzero(ok))
+        if accepted < len(batch):
+            first = np.flatnonzero(~ok)[0]
+            if self._basis is None:
+                why = f'no command basis: {self._basis_problem}'
+            elif not decoded[first]:
+                why = f'cannot be decoded as {Commands.__name__} ({len(batch[first])} bytes)'
+            else:
+                why = commands_problem(values[first])
+            count = len(batch) - accepted
+            self._rejected('commands', why if len(batch) == 1 else
+                           f'{why}; {count} of {len(batch)} messages taken at once',
+                           count)
+        if not accepted:
             return
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        with self._lock:
-            self._inputs.hold_commands(lam, stamp_ns)
-        self._loop.count('commands_accepted')
+        if self._stamped:
+            lams = self._inputs.commands_lambdas(values[ok])
+            with self._lock:
+                for stamp_ns, lam in zip(stamps[ok].tolist(), lams):
+                    self._inputs.hold_commands(lam, stamp_ns)
+        else:
+            last = np.flatnonzero(ok)[-1]
+            lam = self._inputs.commands_lambdas(values[last])
+            with self._lock:
+                self._inputs.hold_commands(lam, int(stamps[last]))
+        self._loop.count('commands_accepted', accepted)
 
     # -- services (executor threads) ------------------------------------------------------
 
