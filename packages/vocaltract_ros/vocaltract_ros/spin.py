@@ -41,8 +41,9 @@ def report_failure(err, program=None) -> int:
 
 def use_dds_profile() -> None:
     """Point Fast DDS at the package's profile (``config/fastdds_profiles.xml``, installed in
-    ``share/vocaltract_ros/config``: reliable writers send heartbeats every 50 ms instead of
-    3 s, so a sample lost on the way is resent within about that) unless
+    ``share/vocaltract_ros/config``: a deeper shared-memory port, so that a process short of
+    CPU under a flood drops no samples, and reliable writers that send heartbeats every 50 ms
+    instead of 3 s, so that a sample lost on the way is resent within about that) unless
     ``FASTRTPS_DEFAULT_PROFILES_FILE`` or ``FASTDDS_DEFAULT_PROFILES_FILE`` is set already or
     the package's share folder is not found. Must run before the process's first rclpy
     context (Fast DDS reads the file once); child processes inherit it."""

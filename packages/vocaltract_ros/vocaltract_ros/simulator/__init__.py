@@ -55,6 +55,19 @@ or after waiting that long (wall time; counted in ``command_wait_timeouts``). Us
 commander publishing ahead by more than a publish period (its ``lead_s``); it then runs in
 lock-step with the simulation however the load delays it.
 
+Bursts and floods: the commands subscription is reliable and keeps all (every message
+published to the node is taken, validated and counted in ``commands_accepted`` /
+``commands_rejected``). It is a raw subscription whose callback takes every message waiting
+at once (a burst from a commander publishing ahead, a flood): their bytes are decoded and
+validated together (:class:`~.inputs.CommandsDecoder`, numpy), and with ``command_timing``
+arrival only the last accepted one is mapped to lambda and held (the zero-order hold would
+keep only it); with ``stamp`` each accepted one is queued. After such a batch the node's
+executor rests until 2 ms after the callback began (``COMMANDS_HOLD_OFF_S`` of :mod:`.node`)
+before it takes more, so that a flood costs the simulation thread about one executor
+wake-up's worth of the interpreter lock per 2 ms instead of one per message
+(``bench_flood`` measures a 10-20 kHz flood). A batch with rejected messages gives one
+throttled warning: the first one's reason and how many of the batch were rejected.
+
 Every rejection is a throttled warning and the previous input stays in force. Before the
 first accepted message (and after a reset) the input is the start configuration's lambda:
 ``start_configuration`` = ``rest`` (the rest geometry, lambda = rest lengths +
