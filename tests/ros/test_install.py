@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 import pytest
-from ros_helpers import Collector, TIMEOUT
+from ros_helpers import Collector, TIMEOUT, wait_for
 from vocaltract_msgs.msg import ArticulatorState
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -175,6 +175,10 @@ def test_installed_simulator_publishes_from_any_folder(installed, make_node, pro
         assert time.monotonic() < deadline, ''.join(lines)
         time.sleep(0.1)
     probe.wait(5, timeout=TIMEOUT)
+    # the node logs its basis after its loop has started: the line may follow the first
+    # states (a loaded machine once read stderr before it was written)
+    wait_for(lambda: any('command basis:' in line for line in lines), timeout=TIMEOUT,
+             what='the command basis line on stderr')
     basis = next(line for line in lines if 'command basis:' in line)
     assert str(core / 'vocaltract' / '_data' / 'commands') in basis
 

@@ -47,8 +47,8 @@ COMMANDS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
 COMMANDS_BATCH_MAX = 10_000
 #: After a commands callback that found more than one message waiting (a burst or a
 #: flood), the node's executor thread sleeps until this long after the callback started
-#: [s, wall]: a flood then costs one executor wake-up (about 0.1 ms of Python under the
-#: interpreter lock) per hold-off, not one per message.
+#: [s, wall]: a flood then costs one executor wake-up (a wait set rebuilt in Python, under
+#: the interpreter lock that the simulation thread needs) per hold-off, not one per message.
 COMMANDS_HOLD_OFF_S = 0.002
 #: Default raw-lambda override time-out [s of wall time] and its largest value.
 DEFAULT_LAMBDA_TIMEOUT_S = 0.5
