@@ -4,10 +4,13 @@ recorded, the states keep their grid, the node keeps answering. No speed is chec
 ``bench_flood``'s output); the waits only have time limits.
 
 Also the simulator's reading of serialised Commands (``CommandsDecoder``) and its
-vectorised validation against their per-message references.
+vectorised validation against their per-message references, and a reduced bench_flood run.
 """
 
+import json
+import os
 from pathlib import Path
+import subprocess
 
 from builtin_interfaces.msg import Time
 import numpy as np
@@ -162,3 +165,31 @@ def test_vectorised_validation_agrees_with_the_per_message_rule():
     expected = [commands_problem(row) == '' for row in values]
     assert commands_accepted(values).tolist() == expected
     assert expected[:5] == [True, True, False, False, False]
+
+
+def test_reduced_bench_flood_reports_what_it_measured(executable, tmp_path):
+    """bench_flood as a user runs it, reduced (1000 Commands at 2 kHz): its report means what
+    it says; no speed is checked (that is the benchmark's own output)."""
+    run = subprocess.run([executable('bench_flood'), '--rates-hz', '2000', '--flood-s', '0.5',
+                          '--before-s', '0.2', '--after-s', '0.2', '--json'], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    lines = [line for line in run.stdout.splitlines() if line.strip()]
+    assert len(lines) == 1, run.stdout
+    result = json.loads(lines[0])
+    assert result['ros_domain_id'] == int(os.environ['ROS_DOMAIN_ID'])
+    (r,) = result['runs']
+    assert r['rate_hz'] == 2000.0 and r['bag_complete']
+    assert r['flood']['published'] == 1000 and r['flood']['acknowledged']
+    assert r['flood']['achieved_hz'] > 0
+    # keep last 1000 holds the whole flood: every message reaches both readers
+    commands = r['messages']['/commands']
+    assert commands['recorded'] == 1000 and commands['lost'] == 0 and commands['in_order']
+    assert r['commands_accepted'] == 1000 and r['commands_rejected'] == 0
+    for topic in ('/clock', '/articulator_state', '/mesh_state', '/muscle_state'):
+        assert r['messages'][topic]['grid_holes'] == 0, topic
+        assert r['messages'][topic]['recorded'] == round(r['simulation_time_s'] * 200) + 1
+        assert r['messages'][topic]['lag_max_s'] >= 0.0, topic
+    assert r['flood_chunks'] > 0 and r['lateness_ms']['max'] >= r['lateness_ms']['p50']
+    assert r['messages_lost_total'] == 0
+    assert set(result['targets_met']) == {'2000_hz'}

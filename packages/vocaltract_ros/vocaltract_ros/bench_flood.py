@@ -26,7 +26,10 @@ bag. Reported for each rate:
   and the largest gap between consecutive record times of ``articulator_state`` (200 Hz:
   5 ms when nothing stalls) [s];
 - losses: flood Commands published and not in the bag (or not in order), and holes in
-  the stamp grid (one publish period) of ``/clock`` and the state topics.
+  the stamp grid (one publish period) of ``/clock`` and the state topics;
+- as a same-run baseline of the machine's scheduling (a shared machine's other processes
+  make chunks late too), the core alone (``Model.advance``, no ROS, no flood) paced the same
+  way for ``--flood-s`` right after the run: its lateness p99 / max [ms].
 
 Targets (issue 25): lateness p99 <= 5 ms, recorder lag <= 1 s, nothing lost.
 
@@ -252,6 +255,25 @@ def _bag_figures(bag, flood):
     return figures
 
 
+def core_paced_lateness_ms(model, steps_per_chunk, wall_s):
+    """Lateness [ms] of each chunk of the core alone (no ROS) paced at 1.0 by the simulator's
+    rule (compute a chunk, then sleep until it is due) for ``wall_s``."""
+    state = model.rest_state()
+    lam = np.tile(model.rest_lengths() - 0.002, (steps_per_chunk, 1))
+    state, _ = model.advance(state, lam)
+    period = steps_per_chunk * model.dt
+    late = []
+    anchor = time.monotonic()
+    for k in range(max(int(round(wall_s / period)), 1)):
+        state, _ = model.advance(state, lam)
+        due = anchor + (k + 1) * period
+        now = time.monotonic()
+        late.append(now - due)
+        if now < due:
+            time.sleep(due - now)
+    return np.asarray(late) * 1e3
+
+
 def flood_run(args, model, rate_hz):
     """One rate: compose, flood, read the bag; returns its figures."""
     tmp = tempfile.mkdtemp(prefix='bench_flood-')
@@ -282,6 +304,8 @@ def flood_run(args, model, rate_hz):
     finally:
         flood.close()
         composed.destroy()
+    baseline_ms = core_paced_lateness_ms(model, round(1.0 / (PACED_RATE_HZ * model.dt)),
+                                         args.flood_s)
     try:
         late_ms = lateness[before['paced_chunks']:during['paced_chunks']] * 1e3
         stats = summary['simulator']
@@ -303,6 +327,8 @@ def flood_run(args, model, rate_hz):
                         'p99': float(np.percentile(late_ms, 99)),
                         'max': float(late_ms.max())} if late_ms.size else None,
         'deadline_misses_during_flood': during['deadline_misses'] - before['deadline_misses'],
+        'core_paced_lateness_ms': {'p99': float(np.percentile(baseline_ms, 99)),
+                                   'max': float(baseline_ms.max())},
         'commands_accepted': stats['commands_accepted'],
         'commands_rejected': stats['commands_rejected'],
         'bag_complete': summary['bag_complete'],
@@ -338,6 +364,9 @@ def _report(result):
                 f'{r["deadline_misses_during_flood"]}' if late else 'no paced chunks') +
             f'; commands accepted {r["commands_accepted"]}, rejected '
             f'{r["commands_rejected"]}',
+            f'  same-run baseline, the core alone paced the same way right after (no ROS, '
+            f'no flood): lateness p99 {r["core_paced_lateness_ms"]["p99"]:.2f} ms, max '
+            f'{r["core_paced_lateness_ms"]["max"]:.2f} ms',
             f'  recorder lag behind the stream: max {r["recorder_lag_max_s"]:.3f} s; '
             f'articulator_state largest record-time gap '
             f'{r["articulator_state_record_gap_max_s"]:.3f} s',
