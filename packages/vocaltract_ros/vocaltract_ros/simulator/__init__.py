@@ -55,9 +55,11 @@ or after waiting that long (wall time; counted in ``command_wait_timeouts``). Us
 commander publishing ahead by more than a publish period (its ``lead_s``); it then runs in
 lock-step with the simulation however the load delays it.
 
-Bursts and floods: the commands subscription is reliable and keeps all (every message
-published to the node is taken, validated and counted in ``commands_accepted`` /
-``commands_rejected``). It is a raw subscription whose callback takes every message waiting
+Bursts and floods: the commands subscription is reliable and keeps all (every message that
+reaches the node is taken, validated and counted in ``commands_accepted`` /
+``commands_rejected``; a keep-last publisher, such as the commander, may still overwrite
+samples the node has not received yet when the node falls its history depth behind). It is
+a raw subscription whose callback takes every message waiting
 at once (a burst from a commander publishing ahead, a flood): their bytes are decoded and
 validated together (:class:`~.inputs.CommandsDecoder`, numpy), and with ``command_timing``
 arrival only the last accepted one is mapped to lambda and held (the zero-order hold would

@@ -38,9 +38,9 @@ COMMAND_TIMINGS = ('arrival', 'stamp')
 #: Longest ``command_wait_s`` [s].
 MAX_COMMAND_WAIT_S = 60.0
 #: QoS of the commands subscription: reliable, keep all. A commander publishing ahead sends
-#: up to lead x rate samples at once, and a flood is taken whole: every message is
-#: validated and counted (with keep last 1000, 11,136 of the 50,000 messages of a 10 kHz
-#: flood reached the node, bench_flood).
+#: up to lead x rate samples at once, and a flood is taken whole: every message that
+#: reaches the node is validated and counted (with keep last 1000, 11,136 of the 50,000
+#: messages of a 10 kHz flood reached the callback, bench_flood).
 COMMANDS_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                           reliability=ReliabilityPolicy.RELIABLE)
 #: The commands callback takes at most this many waiting messages at once [messages].
