@@ -10,8 +10,12 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 from vocaltract.physics.model import Model
 from vocaltract_msgs.msg import ArticulatorState, MeshState
+from vocaltract_msgs.msg import MuscleState
 from vocaltract_ros.simulator.messages import (MarkerBuilder, MessageLayoutError,
-                                               MUSCLE_ARRAYS, Serialised, StateMessages)
+                                               MUSCLE_ARRAYS, Serialised, StateMessages,
+                                               StatePublisher)
+
+from ros_helpers import wait_for, wait_for_subscribers
 
 
 @pytest.fixture(scope='module')
@@ -129,3 +133,42 @@ def test_markers_carry_the_model_state(moved):
     reds = np.repeat(level, [2 * (len(p) - 1) for p in paths])
     np.testing.assert_allclose([c.r for c in fibres.colors], reds, atol=1e-7)
     np.testing.assert_allclose([c.b for c in fibres.colors], 1.0 - reds, atol=1e-7)
+
+
+def test_state_publisher_delivers_each_state_in_order(moved, make_node, namespace):
+    """A batch published by rcl from compiled code (StatePublisher) reaches a subscriber
+    as rclpy's deserialiser decodes the same state's bytes (StateMessages.decoded), every
+    state of the batch, in order, on every topic; after close() it refuses to publish."""
+    model, state, lam = moved
+    states, lams = [state], [lam]
+    for k in range(3):
+        nxt, _ = model.advance(states[-1], np.tile(lam * (0.99 - 0.01 * k), (7, 1)))
+        states.append(nxt)
+        lams.append(lam * (0.99 - 0.01 * k))
+    stamps = [1_000_000_000 + 5_000_000 * k for k in range(len(states))]
+    node = make_node()
+    types = (Clock, ArticulatorState, MeshState, MuscleState)
+    names = ('clock', 'articulator_state', 'mesh_state', 'muscle_state')
+    publishers = [node.create_publisher(t, f'{namespace}/{n}', 100)
+                  for t, n in zip(types, names)]
+    received = {n: [] for n in names}
+    for t, n in zip(types, names):
+        node.create_subscription(t, f'{namespace}/{n}', received[n].append, 100)
+    wait_for_subscribers(publishers)
+    messages = StateMessages(model, state)
+    publisher = StatePublisher(messages, publishers)
+    publisher.publish(states[:1], lams[:1], stamps[:1])
+    publisher.publish(states[1:], lams[1:], stamps[1:])
+    wait_for(lambda: all(len(r) == len(states) for r in received.values()),
+             what='every state on every topic')
+    reference = StateMessages(model, state)
+    for k, (s, lam_k, ns) in enumerate(zip(states, lams, stamps)):
+        expected = reference.decoded(s, lam_k, ns)
+        got = tuple(received[n][k] for n in names[1:])
+        assert got == expected, k
+        clock = received['clock'][k].clock
+        assert clock.sec * 1_000_000_000 + clock.nanosec == ns
+    publisher.close()
+    publisher.close()
+    with pytest.raises(RuntimeError, match='after close'):
+        publisher.publish(states[:1], lams[:1], stamps[:1])

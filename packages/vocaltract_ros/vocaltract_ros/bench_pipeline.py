@@ -53,6 +53,7 @@ Run::
     bench_pipeline                  # human-readable report
     bench_pipeline --json           # exactly one JSON object on stdout
     bench_pipeline --duration-s 3 --free-run-s 2
+    bench_pipeline --skip-paced     # the free runs (b) alone
 """
 
 import argparse
@@ -201,6 +202,8 @@ def _parse_args(argv):
     parser.add_argument('--acoustics', choices=('on', 'off', 'both'), default='on',
                         help='the acoustics node in the paced runs (a): on (default), off, '
                              'or both (the first variant once more without it)')
+    parser.add_argument('--skip-paced', action='store_true',
+                        help='run only the free runs (b)')
     parser.add_argument('--json', action='store_true',
                         help='print exactly one JSON object on stdout, nothing else')
     args = parser.parse_args(argv)
@@ -687,10 +690,11 @@ def main(args=None):
                    *argv[1:]])
         model = Model.from_config()
         sound = options.acoustics != 'off'
-        paced = [paced_run(options, None, model, acoustics=sound),
-                 paced_run(options, None, model, recorder_in_process=True, acoustics=sound),
-                 separate_run(options, None, model, acoustics=sound)]
-        if options.acoustics == 'both':
+        paced = [] if options.skip_paced else [
+            paced_run(options, None, model, acoustics=sound),
+            paced_run(options, None, model, recorder_in_process=True, acoustics=sound),
+            separate_run(options, None, model, acoustics=sound)]
+        if options.acoustics == 'both' and not options.skip_paced:
             paced.append(paced_run(options, None, model, acoustics=False))
         free = [free_run(options, None, model, rate) for rate in FREE_RUN_RATES_HZ]
         free.append(free_run(options, None, model, FREE_RUN_RATES_HZ[0],

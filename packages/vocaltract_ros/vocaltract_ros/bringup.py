@@ -428,8 +428,8 @@ class Bringup:
 
     def finish(self):
         """Stop the simulation, let the recorder drain and finish its bag; the summary."""
+        self.simulator.stop()   # it publishes what it has queued first
         wall = time.monotonic() - getattr(self, '_wall_start', time.monotonic())
-        self.simulator.stop()
         sim_s = self.simulator.simulation_time_ns * 1e-9
         stats = self.simulator.statistics()
         complete = True

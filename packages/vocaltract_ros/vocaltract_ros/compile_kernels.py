@@ -16,7 +16,7 @@ from vocaltract.analysis.compile_kernels import compile_kernels, STEPS
 from vocaltract.numba_cache import describe_location
 from vocaltract.physics.model import Model
 
-from .simulator.messages import MarkerBuilder, StateMessages
+from .simulator.messages import MarkerBuilder, StateMessages, StatePublisher
 
 
 def main(args=None):
@@ -27,7 +27,9 @@ def main(args=None):
     begun = time.perf_counter()
     lam = model.rest_lengths()
     state, _ = model.advance(model.rest_state(), np.tile(lam, (STEPS, 1)))
-    StateMessages(model, state).decoded(state, lam, 0)
+    messages = StateMessages(model, state)
+    messages.decoded(state, lam, 0)
+    StatePublisher.warm_up(messages, state, lam)
     MarkerBuilder(model)(state, lam, 0)
     now = time.perf_counter()
     print(f'[compile] simulator messages: {now - begun:.1f} s', file=sys.stderr)

@@ -297,7 +297,7 @@ class Model:
         if lambdas.ndim != 2 or lambdas.shape[1] != self.kernel.n_fibres:
             raise ValueError(f"lambdas must have shape (steps, {self.kernel.n_fibres}), "
                              f"got {lambdas.shape}")
-        if not np.all(np.isfinite(lambdas)):
+        if not np.isfinite(lambdas).all():
             raise ValueError("lambdas must be finite")
         return lambdas
 

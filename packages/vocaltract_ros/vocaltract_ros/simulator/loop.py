@@ -10,11 +10,15 @@ Stepping and publishing are decoupled by a bounded FIFO queue: the integration
 publisher thread serialises and publishes the last one on the other core, instead of the two
 taking turns. Every state is published, in order: when the publisher falls
 :data:`PUBLISH_QUEUE_CHUNKS` behind, the loop waits for it (``publish_wait_s``), and a stop
-publishes what is queued before it returns.
+publishes what is queued before it returns. The publisher takes every state queued at once
+and publishes them in one compiled call that releases the GIL
+(:class:`~vocaltract_ros.simulator.messages.StatePublisher`): it holds the GIL only around that
+call, so the loop thread, back from its integration, seldom has to wait for it (a wait for the
+GIL, like any wake-up of a sleeping thread, takes about 30 us on these virtual machines), and
+a publisher that fell behind catches up with one wake-up instead of one per state.
 """
 
 import collections
-import queue
 import threading
 import time
 
@@ -43,7 +47,13 @@ LATENESS_HISTORY = 100_000
 #: Longest wait of a reset request for the loop to take it [s].
 RESET_TIMEOUT_S = 5.0
 #: States the publisher thread may have queued before the loop waits for it [chunks].
-PUBLISH_QUEUE_CHUNKS = 8
+PUBLISH_QUEUE_CHUNKS = 64
+#: Free run (real_time_factor 0): the loop wakes the publisher thread once this many states
+#: are queued, not for each one (waking a sleeping thread cost the loop thread 16 us, 30 us
+#: on average, on these virtual machines: a third of a 1-step chunk); the publisher also
+#: wakes by itself after FREE_RUN_FLUSH_S [s of wall time], so that no state waits longer.
+FREE_RUN_WAKE_CHUNKS = 16
+FREE_RUN_FLUSH_S = 0.002
 #: How often a wait on the publisher thread checks that it is still alive [s].
 PUBLISHER_POLL_S = 0.5
 #: The loop's counters, all zero at start (``publish_s``: the publisher thread's time;
@@ -91,8 +101,9 @@ class SimulationLoop:
     start_state : vocaltract.physics.model.State
         State at start and after a reset.
     publish : callable
-        ``publish(state, lam, sim_ns, markers)``, called by the publisher thread for each
-        chunk's state (and after a start or a reset), in order.
+        ``publish(items)``, called by the publisher thread with a list of the (state, lam,
+        sim_ns, markers) of one or more chunks (and of a start or a reset), oldest first:
+        every state queued since its last call.
     logger : rclpy logger
     real_time_factor : float
         0 = as fast as possible; :attr:`real_time_factor` may be changed while running.
@@ -132,7 +143,10 @@ class SimulationLoop:
         self._lead_s = None   # None: one period
         self._timed = 0
         self._thread = threading.Thread(target=self._run, name='simulator_loop', daemon=True)
-        self._outbox = queue.Queue(maxsize=PUBLISH_QUEUE_CHUNKS)
+        self._outbox = collections.deque()   # (state, lam, sim_ns, markers, arrival)
+        self._outbox_changed = threading.Condition(threading.Lock())
+        self._publisher_idle = False   # waiting for states (under _outbox_changed)
+        self._publisher_stop = False
         self._queued = self._published_count = 0
         self._publisher_done = threading.Condition(self.lock)
         self._publisher = threading.Thread(target=self._run_publisher,
@@ -152,12 +166,9 @@ class SimulationLoop:
             self.lock.notify_all()
         if self._thread.is_alive():
             self._thread.join()
-        while self._publisher.is_alive():
-            try:
-                self._outbox.put(None, timeout=PUBLISHER_POLL_S)
-                break
-            except queue.Full:
-                continue
+        with self._outbox_changed:
+            self._publisher_stop = True
+            self._outbox_changed.notify_all()
         if self._publisher.is_alive():
             self._publisher.join()
 
@@ -225,8 +236,9 @@ class SimulationLoop:
     def input_delays_s(self):
         """Wall time from the arrival of each recent held input (a Commands or Lambda
         message accepted by its callback) to the end of publishing the first state that
-        applies it [s]: the zero-order hold, the input lead, the chunk's integration, the
-        pacing wait and the publishing, without the transports."""
+        applies it (of the batch of states published with it) [s]: the zero-order hold, the
+        input lead, the chunk's integration, the pacing wait and the publishing, without the
+        transports."""
         with self.lock:
             return self._input_delays.values()
 
@@ -299,6 +311,8 @@ class SimulationLoop:
         publish_count = 0
         started = False
         anchor = None  # (wall time [s], sim_ns, rtf) of the pacing origin
+        # a held lambda's steps, filled in place (np.tile made a new array per chunk)
+        held = np.empty((steps, len(self._inputs.initial_lambda)))
         while True:
             if anchor is not None:
                 self._wait_to_read_input(anchor, sim_ns + steps * dt_ns)
@@ -324,10 +338,12 @@ class SimulationLoop:
                         self._resets_done = self._reset_requested
                         self.lock.notify_all()
                 continue
+            if lam_steps is None:
+                held[...] = lam
+                lam_steps = held
             start = time.perf_counter()
             try:
-                new_state, _ = model.advance(
-                    state, np.tile(lam, (steps, 1)) if lam_steps is None else lam_steps)
+                new_state, _ = model.advance(state, lam_steps)
             except DivergenceError as err:
                 self._log.error(f'divergence at simulation time {sim_ns * 1e-9:.3f} s: {err}; '
                                 f'{self._describe(state, lam, sim_ns)}')
@@ -343,11 +359,6 @@ class SimulationLoop:
             self._time_compute(compute, steps * model.dt)
             state = new_state
             sim_ns += steps * dt_ns
-            with self.lock:
-                stats = self._stats
-                stats['steps'] += steps
-                stats['compute_s'] += compute
-                stats['max_step_s'] = max(stats['max_step_s'], compute / steps)
             if rtf > 0.0:
                 now = time.monotonic()
                 if anchor is None or anchor[2] != rtf:
@@ -368,7 +379,7 @@ class SimulationLoop:
                 anchor = None
             publish_count += 1
             self._published(state, lam, sim_ns, markers=publish_count % self._per_marker == 0,
-                            arrival=arrival)
+                            arrival=arrival, computed=(steps, compute))
 
     def _wait_to_read_input(self, anchor, end_ns):
         """Paced: sleep until the input lead before the due time of the chunk that ends at
@@ -398,23 +409,37 @@ class SimulationLoop:
             with self.lock:
                 self._lead_s = min(lead, period)
 
-    def _published(self, state, lam, sim_ns, markers, wait=False, arrival=None):
+    def _published(self, state, lam, sim_ns, markers, wait=False, arrival=None,
+                   computed=None):
         """Queue a state for the publisher thread (waiting while the queue is full); with
         ``wait``, return once it is published. ``arrival``: when the input it applies first
-        arrived [s, time.monotonic], or None."""
+        arrived [s, time.monotonic], or None; ``computed``: (steps, compute time [s]) of the
+        chunk that made it, counted with the wait under one acquisition of the lock, or
+        None."""
         item = (state, np.array(lam, float), sim_ns, markers, arrival)
         start = time.perf_counter()
-        while True:
-            if not self._publisher.is_alive():
-                raise RuntimeError('the publisher thread has stopped')
-            try:
-                self._outbox.put(item, timeout=PUBLISHER_POLL_S)
-                break
-            except queue.Full:
-                continue
+        outbox, changed = self._outbox, self._outbox_changed
+        with changed:
+            while len(outbox) >= PUBLISH_QUEUE_CHUNKS:
+                if not self._publisher.is_alive():
+                    raise RuntimeError('the publisher thread has stopped')
+                changed.notify_all()
+                changed.wait(PUBLISHER_POLL_S)
+            outbox.append(item)
+            if self._publisher_idle and (wait or self.real_time_factor > 0.0 or
+                                         len(outbox) >= FREE_RUN_WAKE_CHUNKS):
+                changed.notify_all()
+        if not self._publisher.is_alive():
+            raise RuntimeError('the publisher thread has stopped')
         self._queued += 1
         with self.lock:
-            self._stats['publish_wait_s'] += time.perf_counter() - start
+            stats = self._stats
+            stats['publish_wait_s'] += time.perf_counter() - start
+            if computed is not None:
+                steps, compute = computed
+                stats['steps'] += steps
+                stats['compute_s'] += compute
+                stats['max_step_s'] = max(stats['max_step_s'], compute / steps)
             if wait:
                 while (self._published_count < self._queued and not self._stop
                        and self._publisher.is_alive()):
@@ -424,16 +449,36 @@ class SimulationLoop:
         self._guarded(self._publish_queued, 'the publisher thread')
 
     def _publish_queued(self):
-        while (item := self._outbox.get()) is not None:
-            state, lam, sim_ns, markers, arrival = item
-            start = time.perf_counter()
-            self._publish(state, lam, sim_ns, markers)
-            with self.lock:
+        outbox, changed = self._outbox, self._outbox_changed
+        while True:
+            # every state queued so far in one call: when behind (the thread waited for
+            # the interpreter lock, or for a core), it catches up at the cost of one wake-up
+            with changed:
+                while not outbox and not self._publisher_stop:
+                    self._publisher_idle = True
+                    changed.wait(FREE_RUN_FLUSH_S if self.real_time_factor <= 0.0 else
+                                 PUBLISHER_POLL_S)
+                self._publisher_idle = False
+                items = list(outbox)
+                outbox.clear()
+                changed.notify_all()   # a loop waiting for room
+                if not items:   # stopping, and everything is published
+                    return
+            self._publish_batch(items)
+
+    def _publish_batch(self, items):
+        """Publish queued (state, lam, sim_ns, markers, arrival) items, in order."""
+        start = time.perf_counter()
+        self._publish([item[:4] for item in items])
+        with self.lock:
+            now = time.monotonic()
+            for _, _, _, _, arrival in items:
                 if arrival is not None:
-                    self._input_delays.append(time.monotonic() - arrival)
-                self._sim_ns = sim_ns
-                self._published_count += 1
-                self._stats['publishes'] += 1
-                self._stats['markers'] += bool(markers)
-                self._stats['publish_s'] += time.perf_counter() - start
-                self._publisher_done.notify_all()
+                    self._input_delays.append(now - arrival)
+            self._sim_ns = items[-1][2]
+            self._published_count += len(items)
+            stats = self._stats
+            stats['publishes'] += len(items)
+            stats['markers'] += sum(bool(item[3]) for item in items)
+            stats['publish_s'] += time.perf_counter() - start
+            self._publisher_done.notify_all()

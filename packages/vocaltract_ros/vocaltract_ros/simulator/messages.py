@@ -1,9 +1,11 @@
 """The simulator's messages: serialised state templates, RViz markers and diagnostics.
 
-Everything here turns a model state into bytes or message objects; nothing here publishes.
+Everything here turns a model state into bytes or message objects; only
+:class:`StatePublisher` also publishes them (rcl's C call, from compiled code).
 """
 
 import array
+import ctypes
 import itertools
 import struct
 
@@ -42,6 +44,14 @@ class MessageLayoutError(VocalTractError):
 _STAMP_MARKERS = ((0x5A5A5A5A, 0x2B2B2B2B), (0x3C3C3C3C, 0x1D1D1D1D))
 _DOUBLE_MARKERS = (1.0e200, 1.0e199)
 _FLOAT_MARKERS = (1.0e30, 1.0e29)
+#: C type of rcl's ``rcl_publish_serialized_message(const rcl_publisher_t *, const
+#: rcl_serialized_message_t *, rmw_publisher_allocation_t *)`` (rcl/publisher.h), which
+#: returns an rcl_ret_t (0 = RCL_RET_OK).
+RCL_PUBLISH_SERIALIZED = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p,
+                                          ctypes.c_void_p)
+#: 64-bit words of an rcl_serialized_message_t (rcutils_uint8_array_t: buffer, buffer_length,
+#: buffer_capacity, then an rcutils_allocator_t of five pointers).
+SERIALIZED_MESSAGE_WORDS = 8
 
 
 class Serialised:
@@ -247,25 +257,48 @@ class StateMessages:
         self._landmarks = np.array([node for _, node in self._landmark_nodes], np.int64)
         self._jaw_mn = np.asarray(geometry.jaw_mn, float) - k.c0
         self._buffers = [t.buffer() for t in (self._clock, *self._states)]
-        self._layouts = [t.layout() for t in (self._clock, *self._states)]
+        (clock_stamps, _, _), (art_stamps, art_scalars, _), (mesh_stamps, _, mesh_arrays), \
+            (muscle_stamps, _, muscle_arrays) = [t.layout() for t in (self._clock, *self._states)]
+        clock, art, mesh, muscles = self._buffers
+        #: _write_states' arguments after the stamp: each buffer with its offsets
+        self._buffer_layouts = (clock, clock_stamps, art, art_stamps, art_scalars, mesh,
+                                mesh_stamps, mesh_arrays, muscles, muscle_stamps, muscle_arrays)
+
+    def writer_arguments(self, state, lam, sim_ns):
+        """The arguments of :func:`_write_states` that write ``state`` at ``sim_ns`` [ns] into
+        :attr:`buffers` (lambda ``lam`` [m])."""
+        model = self._model
+        sec, nanosec = divmod(sim_ns, 1_000_000_000)
+        l_del, ld_del = model.delayed_kinematics(state)
+        return (model.kernel, state.y, model.ndof, l_del, ld_del, np.asarray(lam, float),
+                model.delay_steps > 0, self._jaw_mn, self._bone_y, self._landmarks, sec,
+                nanosec, *self._buffer_layouts)
+
+    def batch_arguments(self, states, lams, sim_ns):
+        """The arguments of :func:`_write_and_publish` after the publishers: the ``states``
+        as rows, with their lambdas ``lams`` [m] and stamps ``sim_ns`` [ns]."""
+        model = self._model
+        delayed = [model.delayed_kinematics(state) for state in states]
+        secs, nanosecs = np.divmod(np.array(sim_ns, np.int64), 1_000_000_000)
+        return (model.kernel, _rows([state.y for state in states]), model.ndof,
+                _rows([d[0] for d in delayed]), _rows([d[1] for d in delayed]),
+                _rows([np.asarray(lam, float) for lam in lams]), model.delay_steps > 0,
+                self._jaw_mn, self._bone_y, self._landmarks, secs, nanosecs,
+                *self._buffer_layouts)
+
+    @property
+    def buffers(self):
+        """The buffers (uint8 arrays) of /clock, ArticulatorState, MeshState and MuscleState
+        that :func:`_write_states` fills (reused: one writer at a time)."""
+        return self._buffers
 
     def serialise(self, state, lam, sim_ns):
         """(/clock, ArticulatorState, MeshState, MuscleState) of ``state`` at ``sim_ns`` as
         CDR bytes, ready to publish, written into the templates by one compiled call that
         releases the interpreter lock (:func:`_write_states`; through
         :meth:`Serialised.fill` the publisher thread held it for 163 us per state)."""
-        model = self._model
-        k, n = model.kernel, model.ndof
-        sec, nanosec = divmod(sim_ns, 1_000_000_000)
-        l_del, ld_del = model.delayed_kinematics(state)
-        (clock_stamps, _, _), (art_stamps, art_scalars, _), (mesh_stamps, _, mesh_arrays), \
-            (muscle_stamps, _, muscle_arrays) = self._layouts
+        _write_states(*self.writer_arguments(state, lam, sim_ns))
         clock, art, mesh, muscles = self._buffers
-        _write_states(k, state.y, n, l_del, ld_del, np.asarray(lam, float),
-                      model.delay_steps > 0, self._jaw_mn,
-                      self._bone_y, self._landmarks, sec, nanosec,
-                      clock, clock_stamps, art, art_stamps, art_scalars,
-                      mesh, mesh_stamps, mesh_arrays, muscles, muscle_stamps, muscle_arrays)
         return clock.tobytes(), art.tobytes(), mesh.tobytes(), muscles.tobytes()
 
     def decoded(self, state, lam, sim_ns):
@@ -330,6 +363,113 @@ def _write_states(kern, y, n, l_del, ld_del, lam, use_delay, jaw_mn, bone_y, lan
     _put(muscles, muscle_arrays[2], rate)
     _put(muscles, muscle_arrays[3], act)
     _put(muscles, muscle_arrays[4], tension)
+
+
+@njit(cache=True, nogil=True)
+def _write_and_publish(publish, publishers, messages, kern, ys, n, l_dels, ld_dels, lams,
+                       use_delay, jaw_mn, bone_y, landmarks, secs, nanosecs, clock,
+                       clock_stamps, art, art_stamps, art_scalars, mesh, mesh_stamps,
+                       mesh_arrays, muscles, muscle_stamps, muscle_arrays):
+    """For each state b of a batch (rows of ``ys``, ``l_dels``, ``ld_dels``, ``lams``, stamp
+    ``secs[b]``, ``nanosecs[b]``), in order: :func:`_write_states`, then
+    ``publish(publishers[i], messages[i], NULL)`` for each message in order (``publish``:
+    rcl_publish_serialized_message, :data:`RCL_PUBLISH_SERIALIZED`; ``publishers`` the
+    rcl_publisher_t addresses, ``messages`` those of the rcl_serialized_message_t that
+    describe the buffers), all without the interpreter lock. Returns (states published,
+    index + 1 of the message that failed or 0, its rcl_ret_t or 0)."""
+    for b in range(ys.shape[0]):
+        _write_states(kern, ys[b], n, l_dels[b], ld_dels[b], lams[b], use_delay, jaw_mn,
+                      bone_y, landmarks, secs[b], nanosecs[b], clock, clock_stamps, art,
+                      art_stamps, art_scalars, mesh, mesh_stamps, mesh_arrays, muscles,
+                      muscle_stamps, muscle_arrays)
+        for i in range(publishers.size):
+            status = publish(publishers[i], messages[i], 0)
+            if status != 0:
+                return b, i + 1, status
+    return ys.shape[0], 0, 0
+
+
+def _rows(arrays):
+    """The 1-D ``arrays`` as the rows of one (len, size) array (a view for one)."""
+    return arrays[0][None, :] if len(arrays) == 1 else np.stack(arrays)
+
+
+def rcl_publish_serialized():
+    """rcl's ``rcl_publish_serialized_message`` as a :data:`RCL_PUBLISH_SERIALIZED` function
+    (from the librcl that rclpy has loaded), and rcutils' ``rcutils_reset_error``."""
+    rcl = ctypes.CDLL('librcl.so')
+    rcutils = ctypes.CDLL('librcutils.so')
+    address = ctypes.cast(rcl.rcl_publish_serialized_message, ctypes.c_void_p).value
+    reset = rcutils.rcutils_reset_error
+    reset.argtypes, reset.restype = (), None
+    return RCL_PUBLISH_SERIALIZED(address), reset
+
+
+class StatePublisher:
+    """Publishes /clock and the three state messages of a state: :class:`StateMessages`
+    fills its buffers and rcl publishes them, in one compiled call that releases the
+    interpreter lock (:func:`_write_and_publish`). rclpy's ``Publisher.publish`` holds the
+    lock for the whole of each publish (3 us per message without a subscriber, 8-9 us with
+    one) and the writer's call for its dispatch again; here the publisher thread holds it
+    only for the one dispatch, so the loop thread, back from its integration, rarely waits
+    for it (a wait costs a thread wake-up: about 30 us on these virtual machines).
+
+    The rcl publishers stay in use (their rclpy handles entered) until :meth:`close`, so
+    that a destroy waits for it, as around each of rclpy's publishes.
+
+    Parameters
+    ----------
+    messages : StateMessages
+    publishers : sequence of rclpy.publisher.Publisher
+        Of /clock, ArticulatorState, MeshState and MuscleState, in that order.
+    """
+
+    def __init__(self, messages, publishers):
+        self._messages = messages
+        self._publish, self._reset_error = rcl_publish_serialized()
+        self._handles = []
+        for publisher in publishers:
+            handle = publisher.handle
+            handle.__enter__()
+            self._handles.append(handle)
+        self._names = [publisher.topic_name for publisher in publishers]
+        self._pointers = np.array([h.pointer for h in self._handles], np.uint64)
+        buffers = messages.buffers
+        if len(buffers) != len(self._handles):
+            self.close()
+            raise MessageLayoutError(f'{len(self._handles)} publishers for {len(buffers)} '
+                                     f'state messages')
+        self._serialized = np.zeros((len(buffers), SERIALIZED_MESSAGE_WORDS), np.uint64)
+        for row, buf in zip(self._serialized, buffers):
+            row[:3] = (buf.ctypes.data, buf.size, buf.size)
+        self._addresses = np.array([row.ctypes.data for row in self._serialized], np.uint64)
+
+    @staticmethod
+    def warm_up(messages, state, lam):
+        """Compile (or load from numba's cache) the compiled call: it fills ``messages``'
+        buffers with ``state`` and publishes nothing."""
+        none = np.zeros(0, np.uint64)
+        _write_and_publish(rcl_publish_serialized()[0], none, none,
+                           *messages.batch_arguments([state], [lam], [0]))
+
+    def publish(self, states, lams, sim_ns):
+        """Publish the four messages of each of ``states`` (lambda ``lams[b]`` [m], stamp
+        ``sim_ns[b]`` [ns]), state after state and each in order, in one compiled call;
+        raises RuntimeError if rcl refuses one (e.g. after shutdown)."""
+        if not self._handles:
+            raise RuntimeError('StatePublisher: publish after close()')
+        done, failed, status = _write_and_publish(
+            self._publish, self._pointers, self._addresses,
+            *self._messages.batch_arguments(states, lams, sim_ns))
+        if failed:
+            self._reset_error()
+            raise RuntimeError(f'rcl_publish_serialized_message on {self._names[failed - 1]} '
+                               f'returned {status} (state {done + 1} of {len(states)})')
+
+    def close(self):
+        """Release the rcl publishers (their handles); safe to call twice."""
+        while self._handles:
+            self._handles.pop().__exit__(None, None, None)
 
 
 class MarkerBuilder:

@@ -26,7 +26,8 @@ from vocaltract_ros import topics
 from vocaltract_ros.simulator.inputs import Inputs, outside_bounds, Rejected
 from vocaltract_ros.simulator.loop import SimulationLoop
 from vocaltract_ros.simulator.messages import (MarkerBuilder, MessageLayoutError,
-                                               StateMessages, diagnostic_status)
+                                               StateMessages, StatePublisher,
+                                               diagnostic_status)
 
 #: State at start and after a reset (``start_configuration``).
 START_CONFIGURATIONS = ('rest', 'neutral')
@@ -137,7 +138,7 @@ class Simulator(Node):
         self._model = Model.from_config() if model is None else model
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._lock = threading.Condition()
-        self._loop = self._inputs = None
+        self._loop = self._inputs = self._state_publisher = None
         try:
             self._declare_parameters()
             self._check_parameters()
@@ -165,6 +166,8 @@ class Simulator(Node):
         self._pub_markers = self.create_publisher(MarkerArray, topics.MARKERS, QOS_DEPTH)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                       QOS_DEPTH)
+        self._state_publisher = StatePublisher(self._messages, (
+            self._pub_clock, self._pub_articulators, self._pub_mesh, self._pub_muscles))
         self._sub_lambda = self.create_subscription(Lambda, topics.LAMBDA, self._on_lambda,
                                                     QOS_DEPTH)
         self._sub_commands = self.create_subscription(Commands, topics.COMMANDS,
@@ -179,7 +182,7 @@ class Simulator(Node):
             clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._loop = SimulationLoop(
             model, self._inputs, self._steps, self._per_marker, self._start_state,
-            self._publish_state, self.get_logger(),
+            self._publish_states, self.get_logger(),
             self.get_parameter('real_time_factor').value,
             self.get_parameter('command_wait_s').value,
             bool(self.get_parameter('start_paused').value), self._describe, self.context.ok)
@@ -331,6 +334,7 @@ class Simulator(Node):
         lam = self._inputs.initial_lambda
         state, _ = self._model.advance(self._start_state, np.tile(lam, (WARMUP_STEPS, 1)))
         self._messages.decoded(state, lam, 0)
+        StatePublisher.warm_up(self._messages, state, lam)
         self._markers(state, lam, 0)
         self.get_logger().info(f'model ready ({time.monotonic() - start:.1f} s)')
 
@@ -478,14 +482,14 @@ class Simulator(Node):
 
     # -- publishing (the loop's publisher thread) ------------------------------------------
 
-    def _publish_state(self, state, lam, sim_ns, markers):
-        clock, articulators, mesh, muscles = self._messages.serialise(state, lam, sim_ns)
-        self._pub_clock.publish(clock)
-        self._pub_articulators.publish(articulators)
-        self._pub_mesh.publish(mesh)
-        self._pub_muscles.publish(muscles)
-        if markers:
-            self._pub_markers.publish(self._markers(state, lam, sim_ns))
+    def _publish_states(self, items):
+        """Publish each (state, lambda, sim_ns, markers) of ``items``: the state topics in
+        one compiled call, then the markers of those that have them."""
+        states, lams, stamps, markers = zip(*items)
+        self._state_publisher.publish(states, lams, stamps)
+        for state, lam, sim_ns, marked in items:
+            if marked:
+                self._pub_markers.publish(self._markers(state, lam, sim_ns))
 
     def _describe(self, state, lam, sim_ns):
         """The last good state before a divergence, for the log."""
@@ -572,9 +576,12 @@ class Simulator(Node):
     # -- ending ---------------------------------------------------------------------------
 
     def stop(self):
-        """Stop the simulation loop (joins the thread); safe to call twice."""
+        """Stop the simulation loop (joins its threads) and release the state publishers;
+        safe to call twice."""
         if self._loop is not None:
             self._loop.stop()
+        if self._state_publisher is not None:
+            self._state_publisher.close()
 
     def destroy_node(self):
         self.stop()
