@@ -7,6 +7,7 @@ integrates (free run, injected divergence) use ``_InstantModel``: the real model
 """
 
 import sys
+import threading
 import time
 
 import numpy as np
@@ -24,7 +25,8 @@ from vocaltract.physics.model import Model
 from vocaltract_msgs.msg import ArticulatorState, Commands, Lambda, MeshState, MuscleState
 from vocaltract_msgs.srv import ResetToState
 from vocaltract_ros.simulator import Simulator, SimulatorError
-from vocaltract_ros.simulator.loop import History
+from vocaltract_ros.simulator.inputs import Inputs
+from vocaltract_ros.simulator.loop import History, SimulationLoop
 
 PERIOD_NS = 5_000_000  # default publish period, 200 Hz [ns]
 
@@ -672,3 +674,34 @@ def test_history_keeps_the_last_values_in_order():
         history.append(value)
         kept = (kept + [value])[-5:]
         np.testing.assert_array_equal(history.values(), kept)
+
+
+def test_free_run_publishes_every_state_in_order_in_batches(model):
+    """The loop's hand-off to its publisher thread in a free run (the physics made free, so
+    the publisher falls behind): every state reaches ``publish`` once, in order on the
+    stamp grid from t = 0, in calls of several states, and the counters say as much."""
+    lock = threading.Condition()
+    lam = model.rest_lengths()
+    inputs = Inputs(model, None, lam, lock, False, 0.0)
+    calls = []
+
+    def publish(items):
+        calls.append([sim_ns for _, _, sim_ns, _ in items])
+        time.sleep(0.001)   # slower than the chunks: states queue up
+
+    class Log:
+        def __getattr__(self, name):
+            return lambda *args, **kwargs: None
+
+    loop = SimulationLoop(_InstantModel(model), inputs, 5, 20, model.rest_state(), publish,
+                          Log(), 0.0, 0.0, False, lambda *args: '', lambda: True)
+    loop.start()
+    wait_for(lambda: sum(map(len, calls)) > 500, what='500 states published')
+    loop.stop()
+    stamps = [ns for call in calls for ns in call]
+    assert stamps == list(range(0, len(stamps) * PERIOD_NS, PERIOD_NS))
+    assert max(map(len, calls)) > 1
+    stats = loop.statistics()
+    assert stats['publishes'] == len(stamps)
+    assert stats['simulation_time_ns'] == stamps[-1]
+    assert stats['steps'] == 5 * (len(stamps) - 1)   # the first is the start state

@@ -4,8 +4,9 @@ A dedicated thread (not a ROS timer per step) advances :class:`vocaltract.physic
 chunks of one publish period (``model.advance`` with the held lambda: a zero-order hold on
 the integrator's step grid), waits until the chunk's end is due on the wall clock
 (``real_time_factor``; 0 = as fast as possible) and then hands the state to a publisher
-thread, which publishes it while the next chunk is integrated (in order, none dropped),
-stamped with the simulation time at the end of the chunk:
+thread, which publishes it while the next chunk is integrated (in order, none dropped; in a
+free run it takes the states in batches: :mod:`.loop`), stamped with the simulation time at
+the end of the chunk:
 
 - ``/clock`` (rosgraph_msgs/Clock), once per publish period;
 - ``articulator_state``, ``mesh_state``, ``muscle_state`` (vocaltract_msgs) every publish
