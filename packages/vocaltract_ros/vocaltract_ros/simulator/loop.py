@@ -219,8 +219,9 @@ class SimulationLoop:
 
     def statistics(self, reset_max_step=False):
         """A copy of the counters with ``simulation_time_ns`` and ``input_lead_s`` (how long
-        before its due time a paced chunk reads its input, None = one period), read at one
-        instant; ``reset_max_step`` starts a new ``max_step_s`` window."""
+        before its due time a paced chunk reads its input, None = one period; renewed only
+        while paced), read at one instant; ``reset_max_step`` starts a new ``max_step_s``
+        window."""
         with self.lock:
             out = dict(self._stats, simulation_time_ns=self._sim_ns, input_lead_s=self._lead_s)
             if reset_max_step:
@@ -398,13 +399,16 @@ class SimulationLoop:
                                    self.real_time_factor != rtf, timeout=wait)
 
     def _time_compute(self, compute, period_sim_s):
-        """Keep a chunk's compute time [s] and renew the input lead (LEAD_PERCENTILE)."""
+        """Keep a chunk's compute time [s] and, paced, renew the input lead
+        (LEAD_PERCENTILE; a free run reads no input ahead, and the percentile cost it 10 us
+        per chunk, as much as the rest of the loop's own work)."""
         computes = self._computes
         computes.append(compute)
         self._timed += 1
-        if self._timed >= LEAD_WINDOW_MIN and self._timed % LEAD_WINDOW_MIN == 0:
-            rtf = self.real_time_factor
-            period = period_sim_s / rtf if rtf > 0.0 else period_sim_s
+        rtf = self.real_time_factor
+        if rtf > 0.0 and self._timed >= LEAD_WINDOW_MIN and \
+                self._timed % LEAD_WINDOW_MIN == 0:
+            period = period_sim_s / rtf
             lead = float(np.percentile(computes, LEAD_PERCENTILE)) + LEAD_MARGIN_S
             with self.lock:
                 self._lead_s = min(lead, period)

@@ -406,13 +406,14 @@ def rcl_publish_serialized():
 
 
 class StatePublisher:
-    """Publishes /clock and the three state messages of a state: :class:`StateMessages`
-    fills its buffers and rcl publishes them, in one compiled call that releases the
-    interpreter lock (:func:`_write_and_publish`). rclpy's ``Publisher.publish`` holds the
-    lock for the whole of each publish (3 us per message without a subscriber, 8-9 us with
-    one) and the writer's call for its dispatch again; here the publisher thread holds it
-    only for the one dispatch, so the loop thread, back from its integration, rarely waits
-    for it (a wait costs a thread wake-up: about 30 us on these virtual machines).
+    """Publishes /clock and the three state messages of each state of a batch:
+    :class:`StateMessages` fills its buffers and rcl publishes them, state after state, in one
+    compiled call that releases the interpreter lock (:func:`_write_and_publish`). rclpy's
+    ``Publisher.publish`` holds the lock for the whole of each publish (3 us per message
+    without a subscriber, 8-9 us with one) and the writer's call for its dispatch again; here
+    the publisher thread holds it only for one dispatch per batch, so the loop thread, back
+    from its integration, rarely waits for it (a wait costs a thread wake-up: about 30 us on
+    these virtual machines).
 
     The rcl publishers stay in use (their rclpy handles entered) until :meth:`close`, so
     that a destroy waits for it, as around each of rclpy's publishes.
