@@ -146,6 +146,20 @@ def test_bench_sim_in_a_reduced_form(tmp_path):
     assert np.isfinite(doc["scaling_exponent"])
     bad = vocaltract("bench", "sim", "--meshes", "6x8", cwd=tmp_path, check=False)
     assert bad.returncode == 2 and "at least two meshes" in bad.stderr
+    bad = vocaltract("bench", "sim", "--baseline", "no-such-ref", cwd=tmp_path, check=False)
+    assert bad.returncode == 1 and bad.stderr.strip().splitlines() == [
+        "vocaltract: error: --baseline no-such-ref: not a commit of this checkout"]
+
+
+def test_bench_sim_saves_what_it_prints(tmp_path):
+    """``--save FILE`` writes the printed result with the command line that made it (the
+    README's speed table is such a file)."""
+    out = tmp_path / "bench.json"
+    args = ("bench", "sim", "--duration", 0.01, "--meshes", "6x8,8x10",
+            "--scaling-duration", 0.01, "--json", "--save", out)
+    doc = _json(vocaltract(*args, cwd=tmp_path))
+    assert json.loads(out.read_text()) == doc
+    assert doc["command"] == "vocaltract " + " ".join(str(a) for a in args)
 
 
 # ----------------------------------------------------------------------------- stability

@@ -13,6 +13,18 @@ from rosidl_parser.definition import (AbstractGenericString, AbstractNestedType,
 TIMEOUT = 15.0
 
 
+def run_json(command, cwd, timeout=600):
+    """Run an executable that prints one JSON object (``--json``); assert it exited 0 and
+    printed exactly one non-empty line; return the object."""
+    import json
+    import subprocess
+    run = subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    assert run.returncode == 0, run.stderr[-3000:]
+    lines = [line for line in run.stdout.splitlines() if line.strip()]
+    assert len(lines) == 1, run.stdout
+    return json.loads(lines[0])
+
+
 def wait_for(predicate, timeout=TIMEOUT, what='condition', interval=0.005):
     """Poll ``predicate`` until it is true; fail the test after ``timeout`` seconds."""
     deadline = time.monotonic() + timeout

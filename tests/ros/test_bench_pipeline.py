@@ -3,25 +3,19 @@ free runs): every variant completes, its report means what it says (a state per 
 period from t = 0, every one in a complete bag, the inputs counted); no speed is checked
 (that is the benchmark's own output)."""
 
-import json
 import os
-import subprocess
 from pathlib import Path
 
 import yaml
+from ros_helpers import run_json
 
 CONFIG = Path(__file__).resolve().parents[2] / 'config' / 'simulator.yaml'
 STATE_TOPICS = ('/clock', '/articulator_state', '/mesh_state', '/muscle_state')
 
 
 def test_reduced_bench_pipeline_reports_every_variant(executable, tmp_path):
-    run = subprocess.run([executable('bench_pipeline'), '--duration-s', '0.5',
-                          '--free-run-s', '0.3', '--json'], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=600)
-    assert run.returncode == 0, run.stderr[-3000:]
-    lines = [line for line in run.stdout.splitlines() if line.strip()]
-    assert len(lines) == 1, run.stdout
-    result = json.loads(lines[0])
+    result = run_json([executable('bench_pipeline'), '--duration-s', '0.5',
+                       '--free-run-s', '0.3', '--json'], tmp_path)
     assert result['ros_domain_id'] == int(os.environ['ROS_DOMAIN_ID'])
     sim = yaml.safe_load(CONFIG.read_text())['simulator']['ros__parameters']
     rate = sim['publish_rate_hz']

@@ -7,10 +7,8 @@ Also the simulator's reading of serialised Commands (``CommandsDecoder``) and it
 vectorised validation against their per-message references, and a reduced bench_flood run.
 """
 
-import json
 import os
 from pathlib import Path
-import subprocess
 
 from builtin_interfaces.msg import Time
 import numpy as np
@@ -20,7 +18,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_typestore, Stores
-from ros_helpers import wait_for
+from ros_helpers import run_json, wait_for
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 from test_simulator import make_test_basis
@@ -170,13 +168,8 @@ def test_vectorised_validation_agrees_with_the_per_message_rule():
 def test_reduced_bench_flood_reports_what_it_measured(executable, tmp_path):
     """bench_flood as a user runs it, reduced (1000 Commands at 2 kHz): its report means what
     it says; no speed is checked (that is the benchmark's own output)."""
-    run = subprocess.run([executable('bench_flood'), '--rates-hz', '2000', '--flood-s', '0.5',
-                          '--before-s', '0.2', '--after-s', '0.2', '--json'], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=600)
-    assert run.returncode == 0, run.stderr[-3000:]
-    lines = [line for line in run.stdout.splitlines() if line.strip()]
-    assert len(lines) == 1, run.stdout
-    result = json.loads(lines[0])
+    result = run_json([executable('bench_flood'), '--rates-hz', '2000', '--flood-s', '0.5',
+                       '--before-s', '0.2', '--after-s', '0.2', '--json'], tmp_path)
     assert result['ros_domain_id'] == int(os.environ['ROS_DOMAIN_ID'])
     (r,) = result['runs']
     assert r['rate_hz'] == 2000.0 and r['bag_complete']

@@ -110,6 +110,9 @@ def cmd_bench(args) -> int:
         raise SystemExit(f"unknown benchmark {args.what!r}; available: sim, fit, acoustics")
     from vocaltract.analysis.bench import print_sim_bench, run_sim_bench
 
+    if args.baseline:                  # an unknown REF fails before the benchmark runs
+        from vocaltract.analysis.baseline import resolve
+        resolve(args.baseline)
     result = run_sim_bench(duration=args.duration, scaling_duration=args.scaling_duration,
                            meshes=args.meshes, profile=args.profile)
     if args.baseline:
@@ -230,10 +233,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; a :class:`~vocaltract.errors.VocalTractError` (a missing or
+    malformed file, an unknown REF, ...) is one line on stderr, ``vocaltract: error:
+    CAUSE``, and exit status 1."""
+    from vocaltract.errors import VocalTractError
+
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     args.argv = argv                   # the command line, for results that record it
-    return args.func(args)
+    try:
+        return args.func(args)
+    except VocalTractError as exc:
+        print(f"vocaltract: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -53,23 +53,29 @@ print(json.dumps(out))
 """
 
 
-def extract(ref: str, into: Path) -> str:
-    """Write REF's core, configuration, data and messages under ``into``; returns REF's
-    commit id. :class:`ConfigError` outside a git checkout or for an unknown REF."""
+def _git(*args, text=True):
     root = checkout_root()
     if root is None:
         raise ConfigError("--baseline needs the core of a git checkout (the data folder is "
                           "not inside one)")
-    git = ["git", "-C", str(root)]
+    return subprocess.run(["git", "-C", str(root), *args], check=True, capture_output=True,
+                          text=text).stdout
+
+
+def resolve(ref: str) -> str:
+    """REF's commit id; :class:`ConfigError` outside a git checkout or for an unknown REF."""
     try:
-        sha = subprocess.run(git + ["rev-parse", "--verify", f"{ref}^{{commit}}"], check=True,
-                             capture_output=True, text=True).stdout.strip()
-        archive = subprocess.run(git + ["archive", "--format=tar", sha, "packages/vocaltract",
-                                        "config", "data", "msgs"],
-                                 check=True, capture_output=True).stdout
+        return _git("rev-parse", "--verify", "--quiet", f"{ref}^{{commit}}").strip()
     except subprocess.CalledProcessError as exc:
-        err = exc.stderr if isinstance(exc.stderr, str) else exc.stderr.decode()
-        raise ConfigError(f"--baseline {ref}: {err.strip()}") from exc
+        raise ConfigError(f"--baseline {ref}: not a commit of this checkout") from exc
+
+
+def extract(ref: str, into: Path) -> str:
+    """Write REF's core, configuration, data and messages under ``into``; returns REF's
+    commit id (:func:`resolve`)."""
+    sha = resolve(ref)
+    archive = _git("archive", "--format=tar", sha, "packages/vocaltract", "config", "data",
+                   "msgs", text=False)
     archive_path = into / "core.tar"
     archive_path.write_bytes(archive)
     with tarfile.open(archive_path) as tar:
