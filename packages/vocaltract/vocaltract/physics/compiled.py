@@ -1,8 +1,9 @@
 """One compiled object for a named tuple of arrays and numbers: a numba structref.
 
 A compiled function that takes a named tuple re-types every field on every call from
-Python: for the 57 fields of :class:`~vocaltract.physics.kernel.Kernel` that dispatch cost
-4-8 us per call, more than a whole residual evaluation's arithmetic on the paper's mesh. A
+Python: for the 57 fields :class:`~vocaltract.physics.kernel.Kernel` had, that dispatch cost
+4.4-7.8 us per call (2026-12-21, beside the structref's 0.7-1.0 us in the same process),
+about half a residual evaluation's arithmetic on the paper's mesh. A
 structref is one reference-counted pointer: numba types it from its ``_numba_type_`` and
 unboxes one pointer, whatever its number of fields (`vocaltract bench sim --profile` prints
 the cost). Compiled code reads its fields by name exactly as it read the named tuple's, and
