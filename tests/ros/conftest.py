@@ -5,6 +5,7 @@ duration of one test; helpers in ros_helpers wait on conditions with time limits
 """
 
 import itertools
+import signal
 import subprocess
 from pathlib import Path
 
@@ -98,7 +99,11 @@ def executable():
 
 @pytest.fixture
 def processes():
-    """Start processes that are killed (if still running) after the test.
+    """Start processes that are stopped (if still running) after the test: SIGINT, which
+    every executable of the package answers with a clean shutdown, then SIGKILL after 10 s.
+    (With SIGKILL straight away, a test session once crashed with a segmentation fault in
+    the teardown that destroyed a node that had been reading from the killed one's
+    topics; a clean exit leaves its DDS peers no half-gone participant.)
 
     ``processes(args, **popen_kwargs)`` returns the Popen; stdout and stderr are captured.
     """
@@ -115,8 +120,13 @@ def processes():
     yield start
     for process in started:
         if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    for process in started:
+        try:
+            process.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
             process.kill()
-        process.communicate(timeout=10)
+            process.communicate(timeout=10)
 
 
 def pytest_configure(config):
