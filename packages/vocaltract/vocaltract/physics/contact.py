@@ -124,15 +124,24 @@ def wall_grid(seg_a: np.ndarray, seg_b: np.ndarray, seg_n: np.ndarray, cutoff: f
 
 
 @njit(cache=True)
-def kernel_wall_distance(kern, px, py):
-    """:func:`wall_distance` from the kernel's wall, scanning only the segments of the
-    :func:`wall_grid` cell of ``(px, py)`` (all of them outside the grid)."""
+def grid_cell(kern, px, py):
+    """The number of the kernel's :func:`wall_grid` cell holding ``(px, py)``; -1 outside
+    the grid."""
     gx = int(np.floor((px - kern.grid_origin[0]) / kern.grid_cell))
     gy = int(np.floor((py - kern.grid_origin[1]) / kern.grid_cell))
     if 0 <= gx < kern.grid_shape[0] and 0 <= gy < kern.grid_shape[1]:
-        c = gx * kern.grid_shape[1] + gy
+        return gx * kern.grid_shape[1] + gy
+    return -1
+
+
+@njit(cache=True)
+def kernel_wall_distance(kern, px, py, cell):
+    """:func:`wall_distance` from the kernel's wall, scanning only the segments of
+    :func:`wall_grid` cell ``cell`` (:func:`grid_cell` of ``(px, py)``; all of them for -1,
+    outside the grid)."""
+    if cell >= 0:
         return nearest(px, py, kern.seg_a, kern.seg_b, kern.seg_n, kern.grid_seg,
-                       kern.grid_ptr[c], kern.grid_ptr[c + 1])
+                       kern.grid_ptr[cell], kern.grid_ptr[cell + 1])
     return nearest(px, py, kern.seg_a, kern.seg_b, kern.seg_n, kern.grid_all, 0,
                    kern.grid_all.size)
 
@@ -168,12 +177,10 @@ def kernel_contact(kern, px, py):
     """:func:`node_contact` with the kernel's wall and contact parameters: zero in a free
     cell of the :func:`wall_grid`, else from the closest point of
     :func:`kernel_wall_distance`."""
-    gx = int(np.floor((px - kern.grid_origin[0]) / kern.grid_cell))
-    gy = int(np.floor((py - kern.grid_origin[1]) / kern.grid_cell))
-    if (0 <= gx < kern.grid_shape[0] and 0 <= gy < kern.grid_shape[1]
-            and kern.grid_free[gx * kern.grid_shape[1] + gy]):
+    cell = grid_cell(kern, px, py)
+    if cell >= 0 and kern.grid_free[cell]:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    cx, cy, s, inside = kernel_wall_distance(kern, px, py)
+    cx, cy, s, inside = kernel_wall_distance(kern, px, py, cell)
     return contact_at(px, py, cx, cy, s, inside, kern.k_contact, kern.contact_width,
                       kern.contact_cutoff)
 

@@ -64,12 +64,12 @@ def tongue_forces(kern, xf, vf, bf, xa, c_m, c_g):
             out[r >> 1, r & 1] = (c_g * (kern.fe_rest_load[r] - dot(kern.stiffness[r], w))
                                   + dot(kern.mass[r], z))
         return out
+    bk, bm = kern.fe_bk, kern.fe_bm
     for i in range(kern.n_nodes):          # 2 x 2 blocks: node i's rows, node j's columns
         fk0 = fk1 = fm0 = fm1 = 0.0
         for e in range(kern.fe_bptr[i], kern.fe_bptr[i + 1]):
             j = 2 * kern.fe_bcol[e]
             w0, w1, z0, z1 = w[j], w[j + 1], z[j], z[j + 1]
-            bk, bm = kern.fe_bk, kern.fe_bm
             fk0 += bk[e, 0, 0] * w0 + bk[e, 0, 1] * w1
             fk1 += bk[e, 1, 0] * w0 + bk[e, 1, 1] * w1
             fm0 += bm[e, 0, 0] * z0 + bm[e, 0, 1] * z1
