@@ -12,7 +12,7 @@ physics (:mod:`~vocaltract.physics.kinematics`, :mod:`~vocaltract.physics.inerti
 :mod:`~vocaltract.physics.motion`, :mod:`~vocaltract.physics.linearisation`) runs with no
 Python objects on the hot path. The compiled functions receive it as one compiled object
 (:func:`vocaltract.physics.compiled.compiled`: a structref over the same arrays), whose
-dispatch costs one pointer instead of 57 fields.
+dispatch costs one pointer instead of one typing per field.
 """
 
 from __future__ import annotations
